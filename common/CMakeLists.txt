@@ -1,0 +1,18 @@
+# common/: navigation core shared by firmware and host, under the embedded rules.
+add_library(magstride_common STATIC
+  nav/strapdown.cpp
+  nav/error_state_filter.cpp
+  nav/zero_velocity_detector.cpp
+  nav/stance_segmenter.cpp
+  nav/foot_navigator.cpp
+  pipeline/nav_pipeline.cpp
+)
+target_include_directories(magstride_common PUBLIC ${PROJECT_SOURCE_DIR})
+# Eigen as a system header: warnings stay about our code.
+get_target_property(_eigen_inc Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
+target_include_directories(magstride_common SYSTEM PUBLIC ${_eigen_inc})
+target_compile_options(magstride_common PRIVATE ${MAGSTRIDE_STRICT_WARNINGS})
+target_compile_options(magstride_common PUBLIC -fno-exceptions -fno-rtti)
+if(MAGSTRIDE_TARGET)
+  target_compile_definitions(magstride_common PUBLIC MAGSTRIDE_TARGET)
+endif()

@@ -1,0 +1,83 @@
+// Error-state Kalman filter of one foot (15 states), after Foxlin 2005 and the
+// OpenShoe filter (Nilsson et al. 2012).
+//
+// Error state dx = [dp(3) dv(3) phi(3) dba(3) dbg(3)], nav frame ENU.
+// Attitude error phi is in the navigation frame: C_true = exp([phi x]) C_est.
+// Biases: true = estimate + error. Continuous error dynamics (derivation in
+// docs/nav-filter.md):
+//   dp'  = dv
+//   dv'  = -[f_n x] phi - C dba + w_a
+//   phi' = -C dbg + w_g
+//   dba' = w_ba,  dbg' = w_bg
+// Discretised to first order: F = I + A dt, Qd = G Qc G' dt (isotropic noise
+// so that C Qc C' = Qc).
+//
+// The covariance is updated in Joseph form and symmetrised after every step so
+// that it stays symmetric positive definite in float over long walks; a test
+// checks this over an hour of walking.
+#pragma once
+
+#include "common/eigen.h"
+#include "common/nav/strapdown.h"
+
+namespace magstride {
+
+template <typename T>
+struct FilterNoise {
+  T accel_noise_mps2_rthz = T(0.002);      // velocity random walk density
+  T gyro_noise_radps_rthz = T(2e-4);       // angle random walk density
+  T accel_bias_rw_mps3_rthz = T(1e-4);
+  T gyro_bias_rw_radps2_rthz = T(1e-5);
+  T zupt_sigma_mps = T(0.01);
+  T zaru_sigma_radps = T(0.005);
+  // Initial standard deviations (after alignment).
+  T init_pos_sigma_m = T(1e-3);
+  T init_vel_sigma_mps = T(1e-2);
+  T init_tilt_sigma_rad = T(0.01);
+  T init_yaw_sigma_rad = T(1e-3);  // heading defines the frame: nearly exact
+  T init_accel_bias_sigma_mps2 = T(0.05);
+  T init_gyro_bias_sigma_radps = T(0.002);
+};
+
+template <typename T>
+class ErrorStateFilter {
+ public:
+  static constexpr int kN = 15;
+  using Cov = Eigen::Matrix<T, kN, kN>;
+  using ErrVec = Eigen::Matrix<T, kN, 1>;
+  enum Index : int { kPos = 0, kVel = 3, kAtt = 6, kAccBias = 9, kGyroBias = 12 };
+
+  explicit ErrorStateFilter(const FilterNoise<T>& noise) : noise_(noise) { reset(); }
+
+  void reset();
+
+  // Covariance propagation over one interval.
+  void predict(const Vec3<T>& f_n_mps2, const Quat<T>& q_nav_from_body, T dt_s);
+
+  // Zero-velocity update: the foot is still, so the true velocity is zero.
+  // Returns the innovation's normalised squared norm (for diagnostics).
+  T update_zero_velocity(NavState<T>& state);
+
+  // Zero-angular-rate update: the still foot's true body rate is zero, so the
+  // corrected gyro reading observes the gyro bias.
+  T update_zero_rate(NavState<T>& state, const Vec3<T>& body_rate_radps);
+
+  const Cov& covariance() const { return P_; }
+  Cov& covariance() { return P_; }
+  const FilterNoise<T>& noise() const { return noise_; }
+
+  // Adds the error estimate to the nominal state (the error is then zero).
+  static void inject(NavState<T>& state, const ErrVec& dx);
+
+ private:
+  // Measurement of one 3-vector block of the error state with isotropic noise.
+  T update_block(NavState<T>& state, int block, const Vec3<T>& innovation, T sigma);
+
+  FilterNoise<T> noise_;
+  Cov P_;
+};
+
+extern template class ErrorStateFilter<float>;
+extern template class ErrorStateFilter<double>;
+
+}  // namespace magstride

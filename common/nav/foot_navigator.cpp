@@ -1,0 +1,112 @@
+#include "common/nav/foot_navigator.h"
+
+#include <cmath>
+
+namespace magstride {
+
+template <typename T>
+FootNavigator<T>::FootNavigator(const FootNavConfig<T>& config)
+    : config_(config),
+      strapdown_(config.strapdown),
+      detector_(config.detector),
+      segmenter_(config.stance),
+      filter_(config.noise) {}
+
+template <typename T>
+void FootNavigator<T>::align(const ImuSample<T>& sample) {
+  const T inv = T(1) / T(align_count_);
+  const Vec3<T> f_mean = align_accel_sum_ * inv;
+  const Vec3<T> w_mean = align_gyro_sum_ * inv;
+
+  // Roll then pitch that turn the mean specific force onto +z (ENU up):
+  // Rx(roll) zeroes its y component, Ry(pitch) its x component. Valid for any
+  // mounting, upside-down included (roll near pi).
+  const T roll = std::atan2(f_mean.y(), f_mean.z());
+  const T r_yz = std::hypot(f_mean.y(), f_mean.z());
+  const T pitch = std::atan2(-f_mean.x(), r_yz);
+  const Quat<T> q = Quat<T>(Eigen::AngleAxis<T>(pitch, Vec3<T>::UnitY())) *
+                    Quat<T>(Eigen::AngleAxis<T>(roll, Vec3<T>::UnitX()));
+  // Remove the arbitrary heading FromTwoVectors leaves: the sensor's x axis
+  // (or y, if x is near vertical) defines the frame's +x.
+  Vec3<T> axis_n = q * Vec3<T>(T(1), T(0), T(0));
+  T yaw;
+  if (std::hypot(axis_n.x(), axis_n.y()) > T(0.2)) {
+    yaw = std::atan2(axis_n.y(), axis_n.x());
+  } else {
+    axis_n = q * Vec3<T>(T(0), T(1), T(0));
+    yaw = std::atan2(axis_n.y(), axis_n.x()) - T(1.5707963267948966);
+  }
+  const Quat<T> unyaw(Eigen::AngleAxis<T>(-yaw, Vec3<T>(T(0), T(0), T(1))));
+  state_ = NavState<T>();
+  state_.q_nav_from_body = (unyaw * q).normalized();
+  state_.gyro_bias_b_radps = Vec3<T>::Zero();
+  state_.gyro_bias_b_radps = strapdown_.body_rate(state_, w_mean);
+  filter_.reset();
+  prev_ = sample;
+  have_prev_ = true;
+  aligned_ = true;
+}
+
+template <typename T>
+FootOutput<T> FootNavigator<T>::step(const ImuSample<T>& sample) {
+  ++counters_.samples;
+  FootOutput<T> out;
+  out.time_us = sample.time_us;
+
+  if (have_prev_ && sample.time_us <= prev_.time_us) {
+    // Repeated or backwards timestamps carry no new interval; the sample is
+    // counted and skipped rather than integrated with dt <= 0.
+    if (sample.time_us == prev_.time_us) {
+      ++counters_.zero_dt;
+    } else {
+      ++counters_.negative_dt;
+    }
+    out.state = state_;
+    out.aligned = aligned_;
+    out.in_stance = segmenter_.in_stance();
+    return out;
+  }
+
+  out.still = detector_.push(sample);
+  out.event = segmenter_.update(out.still, sample.time_us);
+  out.in_stance = segmenter_.in_stance();
+
+  if (!aligned_) {
+    if (out.still) {
+      if (align_count_ == 0) align_start_us_ = sample.time_us;
+      align_accel_sum_ += sample.accel_b_mps2;
+      align_gyro_sum_ += sample.gyro_b_radps;
+      ++align_count_;
+      if (sample.time_us - align_start_us_ >= config_.align_us) align(sample);
+    } else {
+      align_accel_sum_.setZero();
+      align_gyro_sum_.setZero();
+      align_count_ = 0;
+    }
+    prev_ = sample;
+    have_prev_ = true;
+    out.state = state_;
+    out.aligned = aligned_;
+    return out;
+  }
+
+  const T dt_s = T(sample.time_us - prev_.time_us) * T(1e-6);
+  const Vec3<T> f_n = strapdown_.propagate(state_, prev_, sample, dt_s);
+  filter_.predict(f_n, state_.q_nav_from_body, dt_s);
+  if (out.in_stance) {
+    filter_.update_zero_velocity(state_);
+    ++counters_.zupts;
+    if (config_.zero_rate_update) {
+      filter_.update_zero_rate(state_, strapdown_.body_rate(state_, sample.gyro_b_radps));
+    }
+  }
+  prev_ = sample;
+  out.state = state_;
+  out.aligned = true;
+  return out;
+}
+
+template class FootNavigator<float>;
+template class FootNavigator<double>;
+
+}  // namespace magstride

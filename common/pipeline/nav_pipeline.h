@@ -1,0 +1,54 @@
+// The one pipeline object: samples of both feet in, positions and stance events
+// out. The firmware app, the posix port and the offline evaluation all run this,
+// so that no tool re-implements the navigation.
+//
+// Foot 0 is the left (magnet) boot, foot 1 the right (magnetometer) boot. A
+// recording of one foot runs with only that foot present.
+#pragma once
+
+#include <cstdint>
+
+#include "common/nav/foot_navigator.h"
+
+namespace magstride {
+
+enum Foot : int { kLeftFoot = 0, kRightFoot = 1, kFootCount = 2 };
+
+template <typename T>
+struct PipelineConfig {
+  FootNavConfig<T> foot[kFootCount];
+  bool foot_present[kFootCount] = {true, true};
+};
+
+template <typename T>
+struct PipelineInput {
+  int64_t time_us = 0;
+  ImuSample<T> imu[kFootCount];
+};
+
+template <typename T>
+struct PipelineOutput {
+  int64_t time_us = 0;
+  FootOutput<T> foot[kFootCount];
+};
+
+template <typename T>
+class NavPipeline {
+ public:
+  explicit NavPipeline(const PipelineConfig<T>& config);
+
+  PipelineOutput<T> step(const PipelineInput<T>& input);
+
+  const FootNavigator<T>& foot(int i) const { return feet_[i]; }
+  FootNavigator<T>& mutable_foot(int i) { return feet_[i]; }
+  bool present(int i) const { return config_.foot_present[i]; }
+
+ private:
+  PipelineConfig<T> config_;
+  FootNavigator<T> feet_[kFootCount];
+};
+
+extern template class NavPipeline<float>;
+extern template class NavPipeline<double>;
+
+}  // namespace magstride
