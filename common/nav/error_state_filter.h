@@ -35,7 +35,10 @@ struct FilterNoise {
   T init_vel_sigma_mps = T(1e-2);
   T init_tilt_sigma_rad = T(0.01);
   T init_yaw_sigma_rad = T(1e-3);  // heading defines the frame: nearly exact
-  T init_accel_bias_sigma_mps2 = T(0.05);
+  // Tight on purpose: on a walking foot ZUPT barely separates accelerometer
+  // bias from tilt, and a loose prior lets the bias states soak up scale and
+  // misalignment errors, which then drive height (docs/nav-filter.md).
+  T init_accel_bias_sigma_mps2 = T(0.003);
   T init_gyro_bias_sigma_radps = T(0.002);
 };
 

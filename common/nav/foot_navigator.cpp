@@ -42,6 +42,7 @@ void FootNavigator<T>::align(const ImuSample<T>& sample) {
   state_.gyro_bias_b_radps = Vec3<T>::Zero();
   state_.gyro_bias_b_radps = strapdown_.body_rate(state_, w_mean);
   filter_.reset();
+  strapdown_.reset_history();
   prev_ = sample;
   have_prev_ = true;
   aligned_ = true;

@@ -1,0 +1,24 @@
+# tools/: simulator, evaluation, benchmarks (host only).
+add_library(magstride_sim STATIC
+  sim/gait.cpp
+  sim/params_file.cpp
+  sim/sensor_models.cpp
+  sim/magnetics.cpp
+)
+target_include_directories(magstride_sim PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(magstride_sim PUBLIC Eigen3::Eigen)
+target_compile_options(magstride_sim PRIVATE -Wall -Wextra -Werror)
+
+add_executable(magstride-sim sim/sim_main.cpp)
+target_link_libraries(magstride-sim PRIVATE magstride_sim magstride_recording magstride_common)
+target_compile_definitions(magstride-sim PRIVATE MAGSTRIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_options(magstride-sim PRIVATE -Wall -Wextra -Werror)
+
+add_library(magstride_eval STATIC eval/evaluation.cpp)
+target_include_directories(magstride_eval PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(magstride_eval PUBLIC magstride_common magstride_recording)
+target_compile_options(magstride_eval PRIVATE -Wall -Wextra -Werror)
+
+add_executable(magstride-eval eval/eval_main.cpp)
+target_link_libraries(magstride-eval PRIVATE magstride_eval)
+target_compile_options(magstride-eval PRIVATE -Wall -Wextra -Werror)

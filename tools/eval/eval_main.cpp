@@ -1,0 +1,136 @@
+// magstride-eval: runs the navigation on one recording and scores it.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "tools/eval/evaluation.h"
+
+using namespace magstride;
+
+namespace {
+const char* kUsage = R"(usage: magstride-eval RECORDING.csv [options]
+
+Runs the two-foot (or one-foot) navigation on a recording in the format of
+shared/data/README.md (or the simulator's two-foot extension) and reports the
+error against its truth columns.
+
+  --json              print one JSON object instead of the table
+  --track FILE.csv    write the estimated track (t_s, per foot x,y,z,stance)
+  --plot FILE.svg     draw top and side views against the truth
+  --detector NAME     shoe (default), ared or amvd
+  --threshold X       detector threshold (default depends on the detector)
+  --window N          detector window in samples (default ~12.5 ms)
+  --precision P       float (default, as on the MCU) or double (the oracle)
+  --latitude-deg DEG  for gravity and Earth rate (default 52.23)
+  --set NAME=VALUE    override a filter or detector parameter (repeatable):
+                      accel_noise gyro_noise accel_bias_rw gyro_bias_rw
+                      zupt_sigma zaru_sigma init_tilt_sigma
+                      init_accel_bias_sigma init_gyro_bias_sigma
+                      sigma_accel sigma_gyro min_stance_s zaru (0/1); SI units
+  -h, --help          this text
+)";
+
+[[noreturn]] void die(const std::string& m) {
+  std::fprintf(stderr, "magstride-eval: %s\n", m.c_str());
+  std::exit(2);
+}
+
+std::string fmt(const nlohmann::json& j, const char* key, const char* f = "%.3f") {
+  if (!j.contains(key) || !j[key].is_number()) return "-";
+  char b[64];
+  std::snprintf(b, sizeof b, f, j[key].get<double>());
+  return b;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  eval::EvalOptions opt;
+  std::string path, track, plot;
+  bool json_out = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) die(a + " needs a value (see --help)");
+      return argv[++i];
+    };
+    auto number = [&](const std::string& s) {
+      char* e = nullptr;
+      const double v = std::strtod(s.c_str(), &e);
+      if (e == s.c_str() || *e || !std::isfinite(v)) die("bad number for " + a + ": '" + s + "'");
+      return v;
+    };
+    if (a == "-h" || a == "--help") { std::fputs(kUsage, stdout); return 0; }
+    else if (a == "--json") json_out = true;
+    else if (a == "--track") track = next();
+    else if (a == "--plot") plot = next();
+    else if (a == "--detector") {
+      const std::string d = next();
+      if (d == "shoe") opt.detector = DetectorKind::kShoe;
+      else if (d == "ared") opt.detector = DetectorKind::kAred;
+      else if (d == "amvd") opt.detector = DetectorKind::kAmvd;
+      else die("unknown detector '" + d + "' (shoe, ared, amvd)");
+    } else if (a == "--threshold") { opt.threshold = number(next()); if (opt.threshold <= 0) die("--threshold must be > 0"); }
+    else if (a == "--window") {
+      const double w = number(next());
+      if (w < 1 || w > 32 || w != std::floor(w)) die("--window must be an integer in [1, 32]");
+      opt.window = int(w);
+    } else if (a == "--precision") {
+      const std::string p = next();
+      if (p == "float") opt.use_double = false;
+      else if (p == "double") opt.use_double = true;
+      else die("--precision is float or double");
+    } else if (a == "--latitude-deg") opt.latitude_deg = number(next());
+    else if (a == "--set") {
+      const std::string kv = next();
+      const auto eq = kv.find('=');
+      if (eq == std::string::npos) die("--set takes NAME=VALUE, got '" + kv + "'");
+      const std::string name = kv.substr(0, eq);
+      if (!eval::is_known_param(name)) die("--set: unknown parameter '" + name + "' (see --help)");
+      opt.params.emplace_back(name, number(kv.substr(eq + 1)));
+    }
+    else if (!a.empty() && a[0] == '-') die("unknown option '" + a + "' (see --help)");
+    else if (path.empty()) path = a;
+    else die("one recording at a time (tools/accuracy takes many)");
+  }
+  if (path.empty()) die("no recording given (see --help)");
+
+  rec::Recording r;
+  std::string error;
+  if (!rec::load_recording(path, r, error)) die(error);
+  eval::EvalResult res;
+  if (!eval::evaluate(r, opt, res, error)) die(error);
+  if (!track.empty() && !eval::write_track_csv(r, res, track, error)) die(error);
+  if (!plot.empty()) {
+    if (!eval::write_plot_svg(r, res, plot, error)) die(error);
+    res.metrics["plot"] = plot;
+  }
+  if (json_out) {
+    std::printf("%s\n", res.metrics.dump().c_str());
+    return 0;
+  }
+  const auto& m = res.metrics;
+  std::printf("recording      %s\n", path.c_str());
+  std::printf("samples        %zu over %.1f s at %.1f Hz, %s, detector %s\n", r.rows,
+              m["duration_s"].get<double>(), res.rate_hz, m["precision"].get<std::string>().c_str(),
+              m["detector"].get<std::string>().c_str());
+  std::printf("\n%-28s %12s", "metric", m["scored"].get<std::string>() == "body (mean of both feet)" ? "body" : "foot");
+  for (auto it = m["feet"].begin(); it != m["feet"].end(); ++it) std::printf(" %12s", it.key().c_str());
+  std::printf("\n");
+  const char* rows[][2] = {{"distance_m", "%.2f"}, {"horizontal_end_error_m", "%.3f"},
+                           {"horizontal_end_error_pct", "%.3f"}, {"horizontal_rmse_m", "%.3f"},
+                           {"horizontal_mean_error_m", "%.3f"}, {"horizontal_max_error_m", "%.3f"},
+                           {"vertical_end_error_m", "%.3f"}, {"vertical_mean_abs_error_m", "%.3f"},
+                           {"vertical_max_abs_error_m", "%.3f"}, {"loop_closure_error_m", "%.3f"},
+                           {"loop_closure_error_pct", "%.3f"}, {"heading_end_error_deg", "%.3f"},
+                           {"stance_precision", "%.3f"}, {"stance_recall", "%.3f"},
+                           {"source_armse_m", "%.3f"}, {"source_best_armse_m", "%.3f"}};
+  for (const auto& row : rows) {
+    std::printf("%-28s %12s", row[0], fmt(m, row[0], row[1]).c_str());
+    for (auto it = m["feet"].begin(); it != m["feet"].end(); ++it) std::printf(" %12s", fmt(it.value(), row[0], row[1]).c_str());
+    std::printf("\n");
+  }
+  if (!plot.empty()) std::printf("\nplot           %s\n", plot.c_str());
+  if (!track.empty()) std::printf("track          %s\n", track.c_str());
+  return 0;
+}

@@ -1,0 +1,556 @@
+#include "tools/eval/evaluation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+
+#include "common/nav/earth.h"
+
+namespace magstride::eval {
+
+namespace {
+
+using Eigen::Vector3d;
+using nlohmann::json;
+
+json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+double median_dt_s(const std::vector<int64_t>& t) {
+  std::vector<int64_t> d;
+  for (size_t i = 1; i < t.size(); ++i)
+    if (t[i] > t[i - 1]) d.push_back(t[i] - t[i - 1]);
+  if (d.empty()) return 0.0;
+  std::nth_element(d.begin(), d.begin() + long(d.size() / 2), d.end());
+  return double(d[d.size() / 2]) * 1e-6;
+}
+
+template <typename T>
+void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg_d, EvalResult& out) {
+  PipelineConfig<T> cfg;
+  for (int f = 0; f < kFootCount; ++f) {
+    cfg.foot_present[f] = cfg_d.foot_present[f];
+    const auto& a = cfg_d.foot[f];
+    auto& b = cfg.foot[f];
+    b.strapdown.gravity_mps2 = T(a.strapdown.gravity_mps2);
+    b.strapdown.earth_rate_n_radps = a.strapdown.earth_rate_n_radps.template cast<T>();
+    b.detector.kind = a.detector.kind;
+    b.detector.window = a.detector.window;
+    b.detector.gravity_mps2 = T(a.detector.gravity_mps2);
+    b.detector.sigma_accel_mps2 = T(a.detector.sigma_accel_mps2);
+    b.detector.sigma_gyro_radps = T(a.detector.sigma_gyro_radps);
+    b.detector.threshold = T(a.detector.threshold);
+    b.stance = a.stance;
+    const auto& na = a.noise;
+    auto& nb = b.noise;
+    nb.accel_noise_mps2_rthz = T(na.accel_noise_mps2_rthz);
+    nb.gyro_noise_radps_rthz = T(na.gyro_noise_radps_rthz);
+    nb.accel_bias_rw_mps3_rthz = T(na.accel_bias_rw_mps3_rthz);
+    nb.gyro_bias_rw_radps2_rthz = T(na.gyro_bias_rw_radps2_rthz);
+    nb.zupt_sigma_mps = T(na.zupt_sigma_mps);
+    nb.zaru_sigma_radps = T(na.zaru_sigma_radps);
+    nb.init_pos_sigma_m = T(na.init_pos_sigma_m);
+    nb.init_vel_sigma_mps = T(na.init_vel_sigma_mps);
+    nb.init_tilt_sigma_rad = T(na.init_tilt_sigma_rad);
+    nb.init_yaw_sigma_rad = T(na.init_yaw_sigma_rad);
+    nb.init_accel_bias_sigma_mps2 = T(na.init_accel_bias_sigma_mps2);
+    nb.init_gyro_bias_sigma_radps = T(na.init_gyro_bias_sigma_radps);
+    b.align_us = a.align_us;
+    b.zero_rate_update = a.zero_rate_update;
+  }
+  NavPipeline<T> nav(cfg);
+  const size_t n = rec.rows;
+  for (int f = 0; f < kFootCount; ++f) {
+    auto& tr = out.feet[f];
+    tr.present = cfg.foot_present[f];
+    if (!tr.present) continue;
+    tr.pos_nav_m.assign(n, Vector3d::Zero());
+    tr.yaw_nav_rad.assign(n, 0.0);
+    tr.stance.assign(n, 0);
+    tr.still.assign(n, 0);
+  }
+  PipelineInput<T> in;
+  for (size_t k = 0; k < n; ++k) {
+    in.time_us = rec.time_us[k];
+    bool usable = true;
+    for (int f = 0; f < kFootCount; ++f) {
+      if (!cfg.foot_present[f]) continue;
+      in.imu[f].time_us = rec.time_us[k];
+      in.imu[f].accel_b_mps2 = rec.feet[f].accel_mps2[k].template cast<T>();
+      in.imu[f].gyro_b_radps = rec.feet[f].gyro_radps[k].template cast<T>();
+      usable &= rec.feet[f].accel_mps2[k].allFinite() && rec.feet[f].gyro_radps[k].allFinite();
+    }
+    if (!usable) {
+      // A NaN IMU row is counted by the reader and carried over as the previous estimate.
+      for (int f = 0; f < kFootCount; ++f) {
+        if (!cfg.foot_present[f] || k == 0) continue;
+        auto& tr = out.feet[f];
+        tr.pos_nav_m[k] = tr.pos_nav_m[k - 1];
+        tr.yaw_nav_rad[k] = tr.yaw_nav_rad[k - 1];
+      }
+      continue;
+    }
+    const PipelineOutput<T> o = nav.step(in);
+    for (int f = 0; f < kFootCount; ++f) {
+      if (!cfg.foot_present[f]) continue;
+      auto& tr = out.feet[f];
+      const auto& fo = o.foot[f];
+      tr.pos_nav_m[k] = fo.state.pos_n_m.template cast<double>();
+      const Eigen::Matrix3d C = fo.state.q_nav_from_body.template cast<double>().toRotationMatrix();
+      tr.yaw_nav_rad[k] = std::atan2(C(1, 0), C(0, 0));
+      tr.stance[k] = fo.in_stance ? 1 : 0;
+      tr.still[k] = fo.still ? 1 : 0;
+      if (fo.aligned && tr.align_index < 0) tr.align_index = long(k);
+    }
+  }
+  for (int f = 0; f < kFootCount; ++f)
+    if (cfg.foot_present[f]) out.feet[f].counters = nav.foot(f).counters();
+}
+
+double heading_of_body_x(const Eigen::Quaterniond& q) {
+  const Vector3d x = q * Vector3d::UnitX();
+  if (std::hypot(x.x(), x.y()) > 0.2) return std::atan2(x.y(), x.x());
+  const Vector3d y = q * Vector3d::UnitY();
+  return std::atan2(y.y(), y.x()) - M_PI / 2;
+}
+
+double wrap_pi(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+// Distance travelled by one foot: horizontal footprint-to-footprint path from
+// the truth's stance labels where present, else the per-sample path.
+double truth_distance(const rec::FootData& fd, size_t from) {
+  double d = 0.0;
+  if (fd.has_truth_stance) {
+    Vector3d last = fd.gt_pos_m[from];
+    for (size_t k = from + 1; k < fd.gt_pos_m.size(); ++k) {
+      if (fd.gt_stance[k] && !fd.gt_stance[k - 1]) {
+        d += (fd.gt_pos_m[k] - last).head<2>().norm();
+        last = fd.gt_pos_m[k];
+      }
+    }
+    d += (fd.gt_pos_m.back() - last).head<2>().norm();
+    return d;
+  }
+  for (size_t k = from + 1; k < fd.gt_pos_m.size(); ++k)
+    if (fd.gt_pos_m[k].allFinite() && fd.gt_pos_m[k - 1].allFinite())
+      d += (fd.gt_pos_m[k] - fd.gt_pos_m[k - 1]).head<2>().norm();
+  return d;
+}
+
+// Distance from the estimate's stance footprints (when there is no truth).
+double estimated_distance(const FootTrack& tr) {
+  double d = 0.0;
+  Vector3d last = tr.pos_nav_m[size_t(std::max(0L, tr.align_index))];
+  for (size_t k = size_t(std::max(1L, tr.align_index)); k < tr.stance.size(); ++k) {
+    if (tr.stance[k] && !tr.stance[k - 1]) {
+      d += (tr.pos_nav_m[k] - last).head<2>().norm();
+      last = tr.pos_nav_m[k];
+    }
+  }
+  return d;
+}
+
+struct ErrorStats {
+  double h_end = NAN, h_rmse = NAN, h_mean = NAN, h_max = NAN;
+  double v_end = NAN, v_mean_abs = NAN, v_max_abs = NAN, v_rmse = NAN;
+};
+
+ErrorStats error_stats(const std::vector<Vector3d>& est, const std::vector<Vector3d>& truth, size_t from) {
+  ErrorStats s;
+  double sh2 = 0, sh = 0, sv = 0, sv2 = 0, mh = 0, mv = 0;
+  size_t n = 0, last = from;
+  for (size_t k = from; k < est.size(); ++k) {
+    if (!truth[k].allFinite()) continue;
+    const Vector3d e = est[k] - truth[k];
+    const double h = e.head<2>().norm(), v = std::fabs(e.z());
+    sh += h; sh2 += h * h; sv += v; sv2 += v * v;
+    mh = std::max(mh, h); mv = std::max(mv, v);
+    ++n;
+    last = k;
+  }
+  if (n == 0) return s;
+  s.h_rmse = std::sqrt(sh2 / double(n));
+  s.h_mean = sh / double(n);
+  s.h_max = mh;
+  s.v_mean_abs = sv / double(n);
+  s.v_rmse = std::sqrt(sv2 / double(n));
+  s.v_max_abs = mv;
+  const Vector3d e = est[last] - truth[last];
+  s.h_end = e.head<2>().norm();
+  s.v_end = e.z();
+  return s;
+}
+
+// PyShoe's alignment (sidecar source_results.metric): both tracks shifted to
+// start at 0, the estimate rotated about z so that its first point at least
+// 0.8 m from the start points the same way as the truth at that sample.
+double pyshoe_rotation(const std::vector<Vector3d>& est, const std::vector<Vector3d>& truth, size_t from) {
+  for (size_t k = from; k < est.size(); ++k) {
+    const Vector3d de = est[k] - est[from];
+    if (de.head<2>().norm() >= 0.8) {
+      const Vector3d dt = truth[k] - truth[from];
+      return std::atan2(dt.y(), dt.x()) - std::atan2(de.y(), de.x());
+    }
+  }
+  return 0.0;
+}
+
+json stats_json(const ErrorStats& s, double distance) {
+  json j;
+  j["horizontal_end_error_m"] = num_or_null(s.h_end);
+  j["horizontal_rmse_m"] = num_or_null(s.h_rmse);
+  j["horizontal_mean_error_m"] = num_or_null(s.h_mean);
+  j["horizontal_max_error_m"] = num_or_null(s.h_max);
+  j["horizontal_end_error_pct"] = num_or_null(distance > 0 ? 100.0 * s.h_end / distance : NAN);
+  j["vertical_end_error_m"] = num_or_null(s.v_end);
+  j["vertical_mean_abs_error_m"] = num_or_null(s.v_mean_abs);
+  j["vertical_max_abs_error_m"] = num_or_null(s.v_max_abs);
+  j["vertical_rmse_m"] = num_or_null(s.v_rmse);
+  return j;
+}
+
+}  // namespace
+
+namespace {
+// Every tunable the evaluation exposes, with where it lands in the config.
+double* param_slot(FootNavConfig<double>& f, const std::string& name) {
+  auto& n = f.noise;
+  if (name == "accel_noise") return &n.accel_noise_mps2_rthz;
+  if (name == "gyro_noise") return &n.gyro_noise_radps_rthz;
+  if (name == "accel_bias_rw") return &n.accel_bias_rw_mps3_rthz;
+  if (name == "gyro_bias_rw") return &n.gyro_bias_rw_radps2_rthz;
+  if (name == "zupt_sigma") return &n.zupt_sigma_mps;
+  if (name == "zaru_sigma") return &n.zaru_sigma_radps;
+  if (name == "init_tilt_sigma") return &n.init_tilt_sigma_rad;
+  if (name == "init_accel_bias_sigma") return &n.init_accel_bias_sigma_mps2;
+  if (name == "init_gyro_bias_sigma") return &n.init_gyro_bias_sigma_radps;
+  if (name == "sigma_accel") return &f.detector.sigma_accel_mps2;
+  if (name == "sigma_gyro") return &f.detector.sigma_gyro_radps;
+  return nullptr;
+}
+}  // namespace
+
+const std::vector<std::string>& param_names() {
+  static const std::vector<std::string> names = {
+      "accel_noise", "gyro_noise", "accel_bias_rw", "gyro_bias_rw", "zupt_sigma", "zaru_sigma",
+      "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
+      "sigma_gyro", "min_stance_s", "zaru"};
+  return names;
+}
+
+bool is_known_param(const std::string& name) {
+  for (const auto& n : param_names())
+    if (n == name) return true;
+  return false;
+}
+
+PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
+  PipelineConfig<double> cfg;
+  const double lat = opt.latitude_deg * M_PI / 180.0;
+  for (auto& f : cfg.foot) {
+    f.strapdown.gravity_mps2 = EarthModel::normal_gravity_mps2(lat, 0.0);
+    // Only the vertical Earth rate is compensated: its horizontal part needs
+    // true north, which a foot-mounted INS indoors does not know.
+    f.strapdown.earth_rate_n_radps = Eigen::Vector3d(0, 0, EarthModel::kEarthRate_radps * std::sin(lat));
+    f.detector.kind = opt.detector;
+    f.detector.gravity_mps2 = f.strapdown.gravity_mps2;
+    f.detector.window = opt.window > 0 ? opt.window : std::clamp(int(std::lround(0.0125 * rate_hz)), 3, 31);
+    switch (opt.detector) {
+      case DetectorKind::kShoe: f.detector.threshold = 3e4; break;
+      case DetectorKind::kAred: f.detector.threshold = 0.05; break;   // (rad/s)^2
+      case DetectorKind::kAmvd: f.detector.threshold = 0.05; break;   // (m/s^2)^2
+    }
+    if (opt.threshold > 0) f.detector.threshold = opt.threshold;
+    f.stance.min_stance_us = 40000;
+    f.align_us = 1000000;
+    for (const auto& [name, value] : opt.params) {
+      if (name == "min_stance_s") {
+        f.stance.min_stance_us = int64_t(std::llround(value * 1e6));
+      } else if (name == "zaru") {
+        f.zero_rate_update = value != 0.0;
+      } else if (double* slot = param_slot(f, name)) {
+        *slot = value;
+      }
+    }
+  }
+  return cfg;
+}
+
+bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out, std::string& error) {
+  out = EvalResult();
+  const double dt = median_dt_s(rec.time_us);
+  if (dt <= 0) {
+    error = rec.path + ": timestamps never increase";
+    return false;
+  }
+  out.rate_hz = 1.0 / dt;
+  PipelineConfig<double> cfg = default_config(opt, out.rate_hz);
+  for (int f = 0; f < kFootCount; ++f) cfg.foot_present[f] = rec.feet[f].present;
+  if (opt.use_double) {
+    run_navigation<double>(rec, cfg, out);
+  } else {
+    run_navigation<float>(rec, cfg, out);
+  }
+
+  json m;
+  m["recording"] = rec.path;
+  if (rec.has_sidecar && rec.sidecar.contains("name")) m["name"] = rec.sidecar["name"];
+  m["samples"] = rec.rows;
+  m["duration_s"] = double(rec.time_us.back() - rec.time_us.front()) * 1e-6;
+  m["rate_hz"] = out.rate_hz;
+  m["precision"] = opt.use_double ? "double" : "float";
+  m["detector"] = opt.detector == DetectorKind::kShoe ? "shoe" : opt.detector == DetectorKind::kAred ? "ared" : "amvd";
+  m["mode"] = "classical";
+  m["counts"] = {{"nan_imu_rows", rec.nan_imu_rows}, {"repeated_rows", rec.repeated_rows},
+                 {"zero_dt_rows", rec.zero_dt_rows}, {"negative_dt_rows", rec.negative_dt_rows}};
+
+  bool loop = false;
+  if (rec.has_sidecar && rec.sidecar.contains("ground_truth")) {
+    const auto& gt = rec.sidecar["ground_truth"];
+    if (gt.contains("loop") && gt["loop"].is_boolean()) loop = gt["loop"].get<bool>();
+    if (gt.contains("kind") && gt["kind"].is_string()) {
+      const std::string kind = gt["kind"];
+      if (kind.find("loop") != std::string::npos) loop = true;
+    }
+  }
+
+  const char* foot_name[2] = {"left", "right"};
+  json feet = json::object();
+  std::vector<double> dists;
+  std::vector<Vector3d> body_est, body_truth;
+  size_t body_from = 0;
+  bool body_truth_ok = rec.two_feet;
+  int present = 0;
+  for (int f = 0; f < kFootCount; ++f) {
+    auto& tr = out.feet[f];
+    if (!tr.present) continue;
+    ++present;
+    const auto& fd = rec.feet[f];
+    json fj;
+    if (tr.align_index < 0) {
+      error = rec.path + ": the " + std::string(foot_name[f]) +
+              " foot never stood still for the 1 s the alignment needs";
+      return false;
+    }
+    const size_t a = size_t(tr.align_index);
+    fj["align_index"] = a;
+    fj["counters"] = {{"samples", tr.counters.samples}, {"zero_dt", tr.counters.zero_dt},
+                      {"negative_dt", tr.counters.negative_dt}, {"zupt_samples", tr.counters.zupts}};
+    tr.pos_world_m = tr.pos_nav_m;
+    double distance = NAN;
+    if (fd.has_truth_pos) {
+      double rot = 0.0;
+      Vector3d origin = fd.gt_pos_m[a];
+      if (fd.has_truth_att) {
+        tr.alignment = "initial pose from truth (position and heading at alignment)";
+        rot = heading_of_body_x(fd.gt_q_world_from_body[a]);
+      } else {
+        tr.alignment = "start shifted, rotated about z to the truth at the first point >= 0.8 m away";
+        rot = pyshoe_rotation(tr.pos_nav_m, fd.gt_pos_m, a);
+      }
+      const Eigen::Matrix3d Rz = Eigen::AngleAxisd(rot, Vector3d::UnitZ()).toRotationMatrix();
+      for (size_t k = 0; k < tr.pos_nav_m.size(); ++k) tr.pos_world_m[k] = origin + Rz * tr.pos_nav_m[k];
+      distance = truth_distance(fd, a);
+      const ErrorStats s = error_stats(tr.pos_world_m, fd.gt_pos_m, a);
+      fj.update(stats_json(s, distance));
+      if (fd.has_truth_att) {
+        const double yaw_true_end = heading_of_body_x(fd.gt_q_world_from_body.back());
+        fj["heading_end_error_deg"] = wrap_pi(tr.yaw_nav_rad.back() + rot - yaw_true_end) * 180.0 / M_PI;
+      }
+      // PyShoe's own metric (ARMSE: horizontal error / sqrt(2), their alignment).
+      {
+        const double r2 = pyshoe_rotation(tr.pos_nav_m, fd.gt_pos_m, a);
+        const Eigen::Matrix3d R2 = Eigen::AngleAxisd(r2, Vector3d::UnitZ()).toRotationMatrix();
+        double acc = 0;
+        size_t cnt = 0;
+        for (size_t k = a; k < tr.pos_nav_m.size(); ++k) {
+          const Vector3d e = R2 * (tr.pos_nav_m[k] - tr.pos_nav_m[a]) - (fd.gt_pos_m[k] - fd.gt_pos_m[a]);
+          if (!e.allFinite()) continue;
+          acc += std::sqrt(0.5 * e.head<2>().squaredNorm());
+          ++cnt;
+        }
+        fj["source_armse_m"] = num_or_null(cnt ? acc / double(cnt) : NAN);
+      }
+    } else {
+      tr.alignment = "none (no truth): navigation frame";
+      distance = estimated_distance(tr);
+      fj.update(stats_json(ErrorStats(), distance));
+      body_truth_ok = false;
+    }
+    fj["alignment"] = tr.alignment;
+    fj["distance_m"] = num_or_null(distance);
+    const Vector3d lc = tr.pos_nav_m.back() - tr.pos_nav_m[a];
+    fj["loop_closure_error_m"] = loop ? num_or_null(lc.head<2>().norm()) : json(nullptr);
+    fj["loop_closure_error_pct"] = loop && distance > 0 ? num_or_null(100.0 * lc.head<2>().norm() / distance) : json(nullptr);
+    fj["loop_closure_3d_error_m"] = loop ? num_or_null(lc.norm()) : json(nullptr);
+    if (fd.has_truth_stance) {
+      size_t tp = 0, fp = 0, fn = 0;
+      for (size_t k = a; k < tr.stance.size(); ++k) {
+        const bool e = tr.stance[k], t = fd.gt_stance[k];
+        tp += e && t; fp += e && !t; fn += !e && t;
+      }
+      fj["stance_precision"] = num_or_null(tp + fp ? double(tp) / double(tp + fp) : NAN);
+      fj["stance_recall"] = num_or_null(tp + fn ? double(tp) / double(tp + fn) : NAN);
+    } else {
+      fj["stance_precision"] = nullptr;
+      fj["stance_recall"] = nullptr;
+    }
+    dists.push_back(distance);
+    body_from = std::max(body_from, a);
+    feet[foot_name[f]] = fj;
+  }
+  m["feet"] = feet;
+
+  // Top-level keys: the body (mean of both feet) where both are present, else the one foot.
+  static const char* kKeys[] = {"distance_m", "horizontal_end_error_m", "horizontal_rmse_m",
+                                "horizontal_mean_error_m", "horizontal_max_error_m",
+                                "horizontal_end_error_pct", "vertical_end_error_m",
+                                "vertical_mean_abs_error_m", "vertical_max_abs_error_m",
+                                "vertical_rmse_m", "loop_closure_error_m", "loop_closure_error_pct",
+                                "loop_closure_3d_error_m", "stance_precision", "stance_recall",
+                                "heading_end_error_deg", "source_armse_m"};
+  if (present == 1) {
+    const json& only = feet.begin().value();
+    for (const char* k : kKeys) m[k] = only.contains(k) ? only[k] : json(nullptr);
+    m["scored"] = feet.begin().key() + " foot";
+  } else {
+    m["scored"] = "body (mean of both feet)";
+    const auto& L = out.feet[0];
+    const auto& R = out.feet[1];
+    const size_t n = L.pos_world_m.size();
+    body_est.resize(n);
+    for (size_t k = 0; k < n; ++k) body_est[k] = 0.5 * (L.pos_world_m[k] + R.pos_world_m[k]);
+    const double distance = 0.5 * (dists[0] + dists[1]);
+    m["distance_m"] = num_or_null(distance);
+    if (body_truth_ok) {
+      body_truth.resize(n);
+      for (size_t k = 0; k < n; ++k) body_truth[k] = 0.5 * (rec.feet[0].gt_pos_m[k] + rec.feet[1].gt_pos_m[k]);
+      m.update(stats_json(error_stats(body_est, body_truth, body_from), distance));
+    } else {
+      m.update(stats_json(ErrorStats(), distance));
+    }
+    const Vector3d lc = body_est.back() - body_est[body_from];
+    m["loop_closure_error_m"] = loop ? num_or_null(lc.head<2>().norm()) : json(nullptr);
+    m["loop_closure_error_pct"] = loop && distance > 0 ? num_or_null(100.0 * lc.head<2>().norm() / distance) : json(nullptr);
+    m["loop_closure_3d_error_m"] = loop ? num_or_null(lc.norm()) : json(nullptr);
+    for (const char* k : {"stance_precision", "stance_recall", "heading_end_error_deg", "source_armse_m"}) {
+      const json& a = feet["left"], &b = feet["right"];
+      if (a.contains(k) && b.contains(k) && a[k].is_number() && b[k].is_number())
+        m[k] = 0.5 * (a[k].get<double>() + b[k].get<double>());
+      else
+        m[k] = nullptr;
+    }
+  }
+  if (rec.has_sidecar && rec.sidecar.contains("source_results")) {
+    const auto& sr = rec.sidecar["source_results"];
+    if (sr.contains("best_error") && sr["best_error"].is_number()) m["source_best_armse_m"] = sr["best_error"];
+  }
+  if (!m.contains("source_best_armse_m")) m["source_best_armse_m"] = nullptr;
+  out.metrics = m;
+  return true;
+}
+
+bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
+                     std::string& error) {
+  std::vector<std::string> names = {"t_s"};
+  std::vector<int> dec = {6};
+  const char* pre[2] = {"l_", "r_"};
+  for (int f = 0; f < kFootCount; ++f) {
+    if (!res.feet[f].present) continue;
+    for (const char* c : {"x_m", "y_m", "z_m"}) { names.push_back(std::string(pre[f]) + c); dec.push_back(4); }
+    names.push_back(std::string(pre[f]) + "stance");
+    dec.push_back(0);
+  }
+  rec::CsvWriter w;
+  if (!w.open(path, names, dec, error)) return false;
+  std::vector<double> row(names.size());
+  for (size_t k = 0; k < rec.rows; ++k) {
+    size_t c = 0;
+    row[c++] = double(rec.time_us[k]) * 1e-6;
+    for (int f = 0; f < kFootCount; ++f) {
+      if (!res.feet[f].present) continue;
+      for (int i = 0; i < 3; ++i) row[c++] = res.feet[f].pos_world_m[k](i);
+      row[c++] = res.feet[f].stance[k];
+    }
+    w.row(row.data());
+  }
+  return w.close(error);
+}
+
+bool write_plot_svg(const rec::Recording& rec, const EvalResult& res, const std::string& path,
+                    std::string& error) {
+  // Two panels: top view (x, y) and height over time, truth dashed.
+  struct Series { std::vector<Eigen::Vector2d> pts; std::string color; bool dashed; std::string label; };
+  std::vector<Series> top, side;
+  const char* colors[2] = {"#1f77b4", "#d62728"};
+  const char* names[2] = {"left", "right"};
+  const size_t n = rec.rows, stride = std::max<size_t>(1, n / 3000);
+  for (int f = 0; f < kFootCount; ++f) {
+    const auto& tr = res.feet[f];
+    if (!tr.present) continue;
+    Series e{{}, colors[f], false, std::string(names[f]) + " estimate"}, es = e;
+    Series t{{}, colors[f], true, std::string(names[f]) + " truth"}, ts = t;
+    for (size_t k = 0; k < n; k += stride) {
+      const double time = double(rec.time_us[k] - rec.time_us[0]) * 1e-6;
+      e.pts.emplace_back(tr.pos_world_m[k].x(), tr.pos_world_m[k].y());
+      es.pts.emplace_back(time, tr.pos_world_m[k].z());
+      if (rec.feet[f].has_truth_pos && rec.feet[f].gt_pos_m[k].allFinite()) {
+        t.pts.emplace_back(rec.feet[f].gt_pos_m[k].x(), rec.feet[f].gt_pos_m[k].y());
+        ts.pts.emplace_back(time, rec.feet[f].gt_pos_m[k].z());
+      }
+    }
+    top.push_back(e); side.push_back(es);
+    if (!t.pts.empty()) { top.push_back(t); side.push_back(ts); }
+  }
+  std::ofstream o(path + ".partial");
+  if (!o) {
+    error = path + ": cannot create";
+    return false;
+  }
+  const double W = 900, H1 = 600, H2 = 260, pad = 50;
+  o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H1 + H2 + 3 * pad
+    << "' font-family='sans-serif' font-size='12'>\n<rect width='100%' height='100%' fill='white'/>\n";
+  auto panel = [&](const std::vector<Series>& ss, double y0, double h, bool equal, const std::string& title,
+                   const std::string& xl, const std::string& yl) {
+    double x_lo = 1e300, x_hi = -1e300, y_lo = 1e300, y_hi = -1e300;
+    for (const auto& s : ss)
+      for (const auto& p : s.pts) {
+        x_lo = std::min(x_lo, p.x()); x_hi = std::max(x_hi, p.x());
+        y_lo = std::min(y_lo, p.y()); y_hi = std::max(y_hi, p.y());
+      }
+    if (x_hi <= x_lo) x_hi = x_lo + 1;
+    if (y_hi - y_lo < 0.5) { const double c = 0.5 * (y_hi + y_lo); y_lo = c - 0.25; y_hi = c + 0.25; }
+    const double pw = W - 2 * pad;
+    double sx = pw / (x_hi - x_lo), sy = h / (y_hi - y_lo);
+    if (equal) sx = sy = std::min(sx, sy);
+    o << "<text x='" << pad << "' y='" << y0 - 8 << "' font-weight='bold'>" << title << "</text>\n";
+    o << "<rect x='" << pad << "' y='" << y0 << "' width='" << pw << "' height='" << h
+      << "' fill='none' stroke='#999'/>\n";
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%s: %.2f .. %.2f m   %s: %.2f .. %.2f m", xl.c_str(), x_lo, x_hi, yl.c_str(), y_lo, y_hi);
+    o << "<text x='" << pad << "' y='" << y0 + h + 16 << "'>" << buf << "</text>\n";
+    int li = 0;
+    for (const auto& s : ss) {
+      o << "<polyline fill='none' stroke='" << s.color << "' stroke-width='1.2'"
+        << (s.dashed ? " stroke-dasharray='5,3' stroke-opacity='0.6'" : "") << " points='";
+      for (const auto& p : s.pts) {
+        std::snprintf(buf, sizeof buf, "%.1f,%.1f ", pad + (p.x() - x_lo) * sx, y0 + h - (p.y() - y_lo) * sy);
+        o << buf;
+      }
+      o << "'/>\n";
+      o << "<text x='" << W - pad - 160 << "' y='" << y0 + 16 + 14 * li++ << "' fill='" << s.color << "'>"
+        << s.label << "</text>\n";
+    }
+  };
+  panel(top, pad, H1, true, "Top view (truth dashed)", "x", "y");
+  panel(side, 2 * pad + H1 + 10, H2, false, "Height over time (truth dashed)", "t [s]", "z");
+  o << "</svg>\n";
+  o.close();
+  if (!o || std::rename((path + ".partial").c_str(), path.c_str()) != 0) {
+    error = path + ": write failed";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace magstride::eval

@@ -1,0 +1,60 @@
+// Offline evaluation: runs the shared NavPipeline over a recording and scores
+// the track against the recording's truth. The navigation itself is never
+// re-implemented here.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "common/pipeline/nav_pipeline.h"
+#include "host/recording/recording.h"
+
+namespace magstride::eval {
+
+struct EvalOptions {
+  DetectorKind detector = DetectorKind::kShoe;
+  bool use_double = false;  // run the double instantiation (the oracle)
+  double latitude_deg = 52.23;
+  double threshold = -1.0;  // <0: the detector's default
+  int window = 0;           // 0: default for the rate
+  // Overrides by name (see kParamNames in evaluation.cpp / --set in --help).
+  std::vector<std::pair<std::string, double>> params;
+};
+
+// Names accepted by EvalOptions::params; returns false for an unknown name.
+bool is_known_param(const std::string& name);
+const std::vector<std::string>& param_names();
+
+// Default configuration for a sample rate (window scaled to ~12 ms).
+PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz);
+
+struct FootTrack {
+  bool present = false;
+  std::vector<Eigen::Vector3d> pos_nav_m;  // per sample, navigation frame
+  std::vector<Eigen::Vector3d> pos_world_m;  // aligned to the truth's frame (if any)
+  std::vector<double> yaw_nav_rad;
+  std::vector<uint8_t> stance, still;
+  long align_index = -1;
+  FootCounters counters;
+  std::string alignment;  // how pos_world was obtained
+};
+
+struct EvalResult {
+  nlohmann::json metrics;  // the --json object
+  FootTrack feet[2];
+  double rate_hz = 0.0;
+};
+
+// Runs the navigation and computes the metrics. Returns false with `error` on
+// input it cannot evaluate.
+bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out, std::string& error);
+
+bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
+                     std::string& error);
+bool write_plot_svg(const rec::Recording& rec, const EvalResult& res, const std::string& path,
+                    std::string& error);
+
+}  // namespace magstride::eval

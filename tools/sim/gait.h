@@ -1,0 +1,116 @@
+// Two-foot gait: a scenario (route commands) becomes a centre line, the centre
+// line becomes footprints and step timings, and each foot's trajectory between
+// footprints is a smooth analytic function of time evaluated with Jet2.
+//
+// Foot frame: x forward (heel to toe), y left, z up; origin at the heel. One
+// foot motion (heel-off to foot-flat) is parametrised by tau in [0, 1]:
+//   pitch  theta(tau): toe-down lobe peaking near tau=0.25 (heel-off, toe-off),
+//                      toe-up lobe peaking near tau=0.85 (heel strike), zero
+//                      with zero rate and acceleration at both ends;
+//   contact point X(tau): from the toe's start position to the heel's end
+//                      position with a septic smoothstep (so it barely moves
+//                      while the foot rolls over the toe early and the heel
+//                      late), plus a clearance bump in z;
+//   the foot rotates about a point that slides from toe (early) to heel (late).
+// IMU position = X + R (r_imu - r_ref(tau)). Everything is C2 at the ends of a
+// motion, so the truth acceleration is continuous and exactly zero at rest.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "tools/sim/jet.h"
+#include "tools/sim/random.h"
+
+namespace magstride::sim {
+
+struct RoutePrimitive {
+  enum Kind { kLine, kArc, kStairs, kStand } kind = kLine;
+  double length_m = 0.0;      // along the centre line (0 for stand)
+  double curvature_1pm = 0.0; // arc: +left
+  double speed_mps = 1.3;
+  int stair_count = 0;
+  double stair_rise_m = 0.0;  // signed: + up
+  double stair_run_m = 0.0;
+  double stand_s = 0.0;
+  int source_line = 0;
+};
+
+struct Scenario {
+  std::string name;
+  double rate_hz = 400.0;
+  std::vector<RoutePrimitive> route;
+};
+
+// Parses a scenario file; on error returns false and sets `error` to
+// "FILE:LINE: message".
+bool parse_scenario(const std::string& path, Scenario& out, std::string& error);
+bool parse_scenario_text(const std::string& text, const std::string& origin, Scenario& out,
+                         std::string& error);
+
+struct GaitParams {
+  double lateral_spacing_m = 0.20;  // heel-to-heel across the walking direction
+  double foot_length_m = 0.26;
+  double clearance_m = 0.06;        // extra lift of the contact point mid-swing
+  double toe_off_pitch_rad = 0.70;  // peak toe-down pitch (heel raised)
+  double heel_strike_pitch_rad = 0.35;
+  double roll_rad = 0.05;
+  double motion_fraction = 1.12;    // foot motion time / step period
+  double stair_step_period_s = 0.62;
+  double step_jitter = 0.03;        // relative, per step (length and time)
+  double start_still_s = 0.0;       // added before the route's first command
+};
+
+struct FootMotion {
+  double t_start_s, duration_s;
+  Eigen::Vector3d heel_from_m, heel_to_m;
+  double yaw_from_rad, yaw_to_rad;
+  double clearance_m, toe_off_pitch_rad, heel_strike_pitch_rad, roll_rad;
+};
+
+struct FootPose {
+  Eigen::Vector3d pos_m, vel_mps, accel_mps2;  // of the IMU (or any point)
+  Eigen::Matrix3d R_world_from_body;
+  Eigen::Vector3d omega_b_radps;
+  bool still = true;
+  double heel_strike_time_s = -1.0;  // of the motion in progress or just ended
+};
+
+class GaitPlan {
+ public:
+  // Builds footprints and timings for both feet (0 left, 1 right).
+  GaitPlan(const Scenario& scenario, const GaitParams& params, double initial_heading_rad,
+           Rng rng);
+
+  double duration_s() const { return duration_s_; }
+  double route_length_m() const { return route_length_m_; }
+  const std::vector<FootMotion>& motions(int foot) const { return motions_[foot]; }
+  Eigen::Vector3d rest_heel(int foot) const { return initial_heel_[foot]; }
+  double rest_yaw(int foot) const { return initial_yaw_[foot]; }
+
+  // Pose of a point fixed on the foot (r_point_foot, in the foot frame) whose
+  // body axes are the foot axes rotated by R_foot_from_body.
+  FootPose pose(int foot, double t_s, const Eigen::Vector3d& r_point_foot,
+                const Eigen::Matrix3d& R_foot_from_body) const;
+  // Index of the motion in progress at t (or -1); cursors make sequential
+  // queries O(1).
+  int motion_index(int foot, double t_s) const;
+
+  const GaitParams& params() const { return params_; }
+
+ private:
+  GaitParams params_;
+  std::array<std::vector<FootMotion>, 2> motions_;
+  std::array<Eigen::Vector3d, 2> initial_heel_;
+  std::array<double, 2> initial_yaw_{};
+  double duration_s_ = 0.0;
+  double route_length_m_ = 0.0;
+  mutable std::array<size_t, 2> cursor_{0, 0};
+};
+
+}  // namespace magstride::sim
