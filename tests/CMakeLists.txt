@@ -1,1 +1,45 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+set(MAGSTRIDE_TEST_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "shared development recordings")
+
+function(magstride_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE magstride_eval magstride_sim magstride_recording magstride_common
+                        GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    MAGSTRIDE_SIM_EXE="$<TARGET_FILE:magstride-sim>"
+    MAGSTRIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    MAGSTRIDE_TEST_DATA_DIR="${MAGSTRIDE_TEST_DATA_DIR}")
+  target_compile_options(${name} PRIVATE -Wall -Wextra -Werror)
+  add_dependencies(${name} magstride-sim)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+magstride_test(nav_unit_tests
+  unit/strapdown_test.cpp
+  unit/detector_test.cpp
+  unit/filter_test.cpp)
+magstride_test(sim_tests
+  unit/sim_consistency_test.cpp
+  unit/scenario_test.cpp)
+magstride_test(recording_tests unit/recording_test.cpp)
+magstride_test(accuracy_tests integration/accuracy_test.cpp)
+
+# The embedded rules, proved by the build: the Cortex-M7 objects of common/
+# reference no heap, exception or RTTI symbols.
+add_test(NAME common_cortex_m7_no_heap_no_exceptions_no_rtti
+  COMMAND bash -c "cmake --preset cortex-m7 >/dev/null && cmake --build --preset cortex-m7 && '${PROJECT_SOURCE_DIR}/tests/build/check_target_objects.sh' build/cortex-m7/common/libmagstride_common.a"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(common_cortex_m7_no_heap_no_exceptions_no_rtti PROPERTIES TIMEOUT 900)
+
+# The checker itself must fail on an object that does allocate.
+add_test(NAME no_heap_check_catches_malloc
+  COMMAND bash "${PROJECT_SOURCE_DIR}/tests/build/check_catches_malloc.sh" "${PROJECT_SOURCE_DIR}"
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+
+# The accuracy tool's JSON interface.
+add_test(NAME accuracy_tool_json_interface
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_accuracy_tool.py"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(accuracy_tool_json_interface PROPERTIES TIMEOUT 600)

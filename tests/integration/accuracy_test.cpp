@@ -1,0 +1,67 @@
+// End to end: simulate realistic walks, run the navigation, and hold the
+// accuracy to thresholds that catch a regression. Seeds are fixed but were
+// drawn at random; the thresholds sit above what 20 other seeds showed
+// (see the README's accuracy section), not at one seed's value.
+#include <algorithm>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "host/recording/recording.h"
+#include "tools/eval/evaluation.h"
+
+namespace magstride {
+namespace {
+
+nlohmann::json run(const std::string& scenario, int seed, const eval::EvalOptions& opt = {}) {
+  const std::string out = ::testing::TempDir() + "/e2e_" + scenario + "_" + std::to_string(seed) + ".csv";
+  const std::string cmd = std::string(MAGSTRIDE_SIM_EXE) + " --quiet --scenario " + scenario +
+                          " --seed " + std::to_string(seed) + " -o " + out;
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  rec::Recording r;
+  std::string err;
+  EXPECT_TRUE(rec::load_recording(out, r, err)) << err;
+  eval::EvalResult res;
+  EXPECT_TRUE(eval::evaluate(r, opt, res, err)) << err;
+  return res.metrics;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+TEST(Accuracy, Straight59ClassicalWithinHalfAPercent) {
+  std::vector<double> h_pct, v_mean;
+  for (int seed : {9001, 1729, 6174, 4104, 8128}) {
+    const auto m = run("straight59", seed);
+    EXPECT_NEAR(m["distance_m"].get<double>(), 59.0, 0.5);
+    h_pct.push_back(m["horizontal_end_error_pct"].get<double>());
+    v_mean.push_back(m["vertical_mean_abs_error_m"].get<double>());
+    EXPECT_LT(h_pct.back(), 1.0) << "seed " << seed;  // no single run past 1 %
+  }
+  EXPECT_LT(median(h_pct), 0.5);   // the bar
+  EXPECT_LT(median(v_mean), 0.30);
+}
+
+TEST(Accuracy, FloatCostsNothingAgainstTheDoubleOracle) {
+  eval::EvalOptions dbl;
+  dbl.use_double = true;
+  const auto f = run("straight59", 3141);
+  const auto d = run("straight59", 3141, dbl);
+  EXPECT_NEAR(f["horizontal_end_error_m"].get<double>(), d["horizontal_end_error_m"].get<double>(), 0.02);
+  EXPECT_NEAR(f["vertical_end_error_m"].get<double>(), d["vertical_end_error_m"].get<double>(), 0.02);
+}
+
+TEST(Accuracy, MixedRouteClosesWithinOnePercent) {
+  const auto m = run("mixed500", 2718);
+  EXPECT_GT(m["distance_m"].get<double>(), 500.0);
+  ASSERT_TRUE(m["loop_closure_error_pct"].is_number());
+  EXPECT_LT(m["loop_closure_error_pct"].get<double>(), 1.0);
+  EXPECT_LT(m["vertical_mean_abs_error_m"].get<double>(), 1.0);
+}
+
+}  // namespace
+}  // namespace magstride

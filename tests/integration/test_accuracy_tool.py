@@ -1,0 +1,58 @@
+#!/usr/bin/env python3
+"""tools/accuracy keeps its JSON interface: runs + summary with the keys CI and
+evaluation rely on, for scenarios and for recordings."""
+import json
+import os
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+KEYS = ["distance_m", "horizontal_end_error_m", "horizontal_rmse_m", "vertical_mean_abs_error_m",
+        "loop_closure_error_m"]
+
+
+def run(*args):
+    r = subprocess.run([os.path.join(ROOT, "tools", "accuracy"), *args], cwd=ROOT,
+                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return r
+
+
+def main():
+    failures = 0
+
+    def check(cond, what):
+        nonlocal failures
+        print(("ok   " if cond else "FAIL ") + what)
+        failures += 0 if cond else 1
+
+    r = run("--seeds", "2", "--json", "straight59")
+    check(r.returncode == 0, "accuracy --seeds 2 --json straight59 exits 0")
+    out = json.loads(r.stdout)
+    check(len(out["runs"]) == 2, "two runs")
+    for k in KEYS:
+        check(all(k in run_ for run_ in out["runs"]), f"every run has {k}")
+        check(set(out["summary"][k]) >= {"median", "mean", "max"}, f"summary has median/mean/max of {k}")
+    check(all("feet" in r_ and set(r_["feet"]) == {"left", "right"} for r_ in out["runs"]), "feet per run")
+    check(out["runs"][0]["loop_closure_error_m"] is None, "straight line: loop closure is null")
+    check(out["summary"]["horizontal_end_error_m"]["median"] < 0.5, "straight59 median end error < 0.5 m")
+
+    data = os.path.join(ROOT, "..", "shared", "data", "xio")
+    if os.path.isdir(data):
+        r = run("--json", data)
+        check(r.returncode == 0, "accuracy on a folder of recordings exits 0")
+        out = json.loads(r.stdout)
+        check(len(out["runs"]) == 2, "both xio recordings evaluated")
+        check(all(isinstance(x["loop_closure_error_m"], float) for x in out["runs"]),
+              "loop datasets report loop closure")
+
+    r = run("nosuchthing")
+    check(r.returncode != 0 and "neither a recording" in r.stderr, "unknown target: clear error")
+    r = run("--help")
+    check(r.returncode == 0 and "--seeds" in r.stdout, "--help")
+    print(f"{6 - 6 + (0 if failures else 1)} passed, {failures} failed" if False else
+          f"test_accuracy_tool: {failures} failed")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

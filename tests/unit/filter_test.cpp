@@ -1,0 +1,187 @@
+// Error-state filter: consistency of the error model (NEES of the prediction
+// over seeded Monte Carlo runs within chi-square bounds), conservative ZUPT,
+// and a covariance that stays symmetric positive definite in float over an
+// hour of walking.
+#include <cmath>
+
+#include <Eigen/Eigenvalues>
+#include <gtest/gtest.h>
+
+#include "common/nav/foot_navigator.h"
+#include "tools/sim/gait.h"
+#include "tools/sim/random.h"
+
+namespace magstride {
+namespace {
+
+using Eigen::Vector3d;
+using Filter = ErrorStateFilter<double>;
+
+// Error between truth and estimate in the filter's convention.
+Filter::ErrVec error_state(const NavState<double>& truth, const NavState<double>& est) {
+  Filter::ErrVec dx;
+  dx.segment<3>(Filter::kPos) = truth.pos_n_m - est.pos_n_m;
+  dx.segment<3>(Filter::kVel) = truth.vel_n_mps - est.vel_n_mps;
+  const Eigen::AngleAxisd aa(truth.q_nav_from_body * est.q_nav_from_body.conjugate());
+  dx.segment<3>(Filter::kAtt) = aa.angle() * aa.axis();
+  dx.segment<3>(Filter::kAccBias) = truth.accel_bias_b_mps2 - est.accel_bias_b_mps2;
+  dx.segment<3>(Filter::kGyroBias) = truth.gyro_bias_b_radps - est.gyro_bias_b_radps;
+  return dx;
+}
+
+// Chi-square quantile by the Wilson-Hilferty approximation (accurate to
+// <1 % for the hundreds of degrees of freedom used here).
+double chi2_quantile(double dof, double z) {
+  const double a = 2.0 / (9.0 * dof);
+  return dof * std::pow(1.0 - a + z * std::sqrt(a), 3.0);
+}
+
+TEST(ErrorStateFilter, PredictionIsConsistentOverMonteCarlo) {
+  FilterNoise<double> noise;
+  noise.init_pos_sigma_m = 0.01;
+  noise.init_vel_sigma_mps = 0.02;
+  noise.init_tilt_sigma_rad = 0.01;
+  noise.init_yaw_sigma_rad = 0.01;
+  noise.init_accel_bias_sigma_mps2 = 0.02;
+  noise.init_gyro_bias_sigma_radps = 0.002;
+  const double g = 9.81, dt = 0.0025;
+  const int steps = 800, runs = 60;
+  sim::Rng rng(20261213);
+  double nees_sum = 0.0;
+  for (int run = 0; run < runs; ++run) {
+    Filter filter(noise);
+    const Filter::Cov P0 = filter.covariance();
+    const Eigen::LLT<Filter::Cov> L0(P0);
+    Filter::ErrVec z0;
+    for (int i = 0; i < Filter::kN; ++i) z0(i) = rng.normal();
+    const Filter::ErrVec dx0 = L0.matrixL() * z0;
+    NavState<double> truth, est;
+    truth.q_nav_from_body = Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Vector3d(1, 2, 3).normalized()));
+    est = truth;
+    // Truth = estimate + error (the filter's convention).
+    ErrorStateFilter<double>::inject(truth, dx0);
+    Strapdown<double> sd_true(StrapdownConfig<double>{g, Vector3d::Zero()});
+    Strapdown<double> sd_est(StrapdownConfig<double>{g, Vector3d::Zero()});
+    ImuSample<double> prev_true, prev_meas;
+    for (int k = 0; k <= steps; ++k) {
+      const double t = k * dt;
+      ImuSample<double> s;  // ideal body-frame signals of a lively motion
+      s.time_us = int64_t(k) * 2500;
+      s.gyro_b_radps = Vector3d(1.0 * std::sin(3 * t), 0.8 * std::cos(2 * t), 0.5);
+      s.accel_b_mps2 = Vector3d(2 * std::sin(t), std::cos(3 * t), g + std::sin(2 * t));
+      // The sensor reads truth + true bias + white noise (as the filter models).
+      ImuSample<double> m = s;
+      m.accel_b_mps2 += truth.accel_bias_b_mps2;
+      m.gyro_b_radps += truth.gyro_bias_b_radps;
+      for (int i = 0; i < 3; ++i) {
+        m.accel_b_mps2(i) += rng.normal(noise.accel_noise_mps2_rthz / std::sqrt(dt));
+        m.gyro_b_radps(i) += rng.normal(noise.gyro_noise_radps_rthz / std::sqrt(dt));
+      }
+      ImuSample<double> s_biased = s;  // truth integrates its own bias away
+      s_biased.accel_b_mps2 += truth.accel_bias_b_mps2;
+      s_biased.gyro_b_radps += truth.gyro_bias_b_radps;
+      if (k > 0) {
+        sd_true.propagate(truth, prev_true, s_biased, dt);
+        const Vector3d f_n = sd_est.propagate(est, prev_meas, m, dt);
+        filter.predict(f_n, est.q_nav_from_body, dt);
+      }
+      prev_true = s_biased;
+      prev_meas = m;
+    }
+    const Filter::ErrVec dx = error_state(truth, est);
+    nees_sum += dx.dot(filter.covariance().ldlt().solve(dx));
+  }
+  const double dof = double(Filter::kN) * runs;
+  const double lo = chi2_quantile(dof, -1.96) / runs, hi = chi2_quantile(dof, 1.96) / runs;
+  const double anees = nees_sum / runs;
+  EXPECT_GT(anees, lo) << "filter too pessimistic";
+  EXPECT_LT(anees, hi) << "filter overconfident: error model or noise wrong";
+}
+
+TEST(ErrorStateFilter, ZeroVelocityUpdateIsConservativeAtRest) {
+  // The foot at rest: truth velocity is exactly 0, the ZUPT's sigma is larger
+  // than that, so the velocity NEES after updates must not exceed the bound.
+  FilterNoise<double> noise;
+  sim::Rng rng(7);
+  const double g = 9.81, dt = 0.0025;
+  double nees_sum = 0;
+  const int runs = 40;
+  for (int run = 0; run < runs; ++run) {
+    Filter filter(noise);
+    NavState<double> est;
+    est.vel_n_mps = Vector3d(rng.normal(0.01), rng.normal(0.01), rng.normal(0.01));
+    Strapdown<double> sd(StrapdownConfig<double>{g, Vector3d::Zero()});
+    ImuSample<double> prev;
+    prev.accel_b_mps2 = Vector3d(0, 0, g);
+    for (int k = 1; k <= 400; ++k) {
+      ImuSample<double> m;
+      m.time_us = k * 2500;
+      m.accel_b_mps2 = Vector3d(0, 0, g) + Vector3d(rng.normal(0.04), rng.normal(0.04), rng.normal(0.04));
+      m.gyro_b_radps = Vector3d(rng.normal(0.004), rng.normal(0.004), rng.normal(0.004));
+      const Vector3d f_n = sd.propagate(est, prev, m, dt);
+      filter.predict(f_n, est.q_nav_from_body, dt);
+      filter.update_zero_velocity(est);
+      prev = m;
+    }
+    const Eigen::Matrix3d Pv = filter.covariance().block<3, 3>(Filter::kVel, Filter::kVel);
+    nees_sum += est.vel_n_mps.dot(Pv.ldlt().solve(est.vel_n_mps));
+  }
+  EXPECT_LT(nees_sum / runs, chi2_quantile(3.0 * runs, 1.96) / runs);
+}
+
+// An hour of simulated walking through the float navigator: the covariance
+// must stay symmetric and positive definite all the way.
+TEST(ErrorStateFilter, FloatCovarianceStaysSymmetricPositiveDefiniteForAnHour) {
+  sim::Scenario sc;
+  std::string err;
+  ASSERT_TRUE(sim::parse_scenario_text("speed 1.3\nstand 3\nwalk 4700\nstand 2\n", "hour", sc, err)) << err;
+  sim::GaitPlan plan(sc, sim::GaitParams(), 0.4, sim::Rng(99));
+  ASSERT_GT(plan.duration_s(), 3600.0);
+  FootNavConfig<float> cfg;
+  cfg.strapdown.gravity_mps2 = 9.81f;
+  cfg.detector.gravity_mps2 = 9.81f;
+  FootNavigator<float> nav(cfg);
+  sim::Rng rng(5);
+  const double rate = 200.0, dt = 1.0 / rate;
+  const Vector3d r_imu(0.12, 0, 0.07), ba(0.01, -0.02, 0.015), bg(0.002, -0.001, 0.0015);
+  const size_t n = size_t(plan.duration_s() * rate);
+  int checks = 0;
+  double worst_asym = 0.0, min_eig = 1e300;
+  for (size_t k = 0; k < n; ++k) {
+    const double t = double(k) * dt;
+    const sim::FootPose p = plan.pose(1, t, r_imu, Eigen::Matrix3d::Identity());
+    const Eigen::Matrix3d Rt = p.R_world_from_body.transpose();
+    ImuSample<float> s;
+    s.time_us = int64_t(k) * 5000;
+    const Vector3d f = Rt * (p.accel_mps2 + Vector3d(0, 0, 9.81)) + ba;
+    const Vector3d w = p.omega_b_radps + bg;
+    for (int i = 0; i < 3; ++i) {
+      s.accel_b_mps2(i) = float(f(i) + rng.normal(0.01));
+      s.gyro_b_radps(i) = float(w(i) + rng.normal(0.002));
+    }
+    nav.step(s);
+    if (nav.aligned() && k % 4000 == 0) {
+      const auto& P = nav.filter().covariance();
+      ASSERT_TRUE(P.allFinite()) << "t=" << t;
+      const double scale = double(P.cwiseAbs().maxCoeff());
+      worst_asym = std::max(worst_asym, double((P - P.transpose()).cwiseAbs().maxCoeff()) / scale);
+      // Eigenvalues of the correlation form (diagonal scaled to 1), in double:
+      // scale-free, so huge position variances do not hide a bad bias block.
+      const Eigen::Matrix<double, 15, 15> Pd = P.cast<double>();
+      const Eigen::Matrix<double, 15, 1> d = Pd.diagonal().cwiseSqrt().cwiseInverse();
+      const Eigen::Matrix<double, 15, 15> Corr = d.asDiagonal() * Pd * d.asDiagonal();
+      const double e = Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 15, 15>>(Corr).eigenvalues().minCoeff();
+      min_eig = std::min(min_eig, e);
+      ASSERT_GT(e, 0.0) << "covariance lost positive definiteness at t=" << t << " s";
+      ASSERT_TRUE((P.diagonal().array() > 0.0f).all()) << "t=" << t;
+      ++checks;
+    }
+  }
+  EXPECT_GT(checks, 150);
+  EXPECT_LT(worst_asym, 1e-6);
+  EXPECT_TRUE(nav.state().pos_n_m.allFinite());
+  RecordProperty("min_correlation_eigenvalue", std::to_string(min_eig));
+}
+
+}  // namespace
+}  // namespace magstride

@@ -1,0 +1,100 @@
+// Recording CSV: strict reading with line numbers, atomic writing, and the
+// quirks of the shared development data counted, never dropped.
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "host/recording/recording.h"
+
+namespace magstride::rec {
+namespace {
+
+std::string write_file(const std::string& name, const std::string& text) {
+  const std::string p = ::testing::TempDir() + "/" + name;
+  std::ofstream(p) << text;
+  return p;
+}
+
+TEST(Csv, ReadsNumbersAndNan) {
+  CsvTable t;
+  std::string err;
+  ASSERT_TRUE(read_csv(write_file("ok.csv", "a,b\n1.5,nan\n-2,3e0\n"), t, err)) << err;
+  ASSERT_EQ(t.rows, 2u);
+  EXPECT_DOUBLE_EQ(t.at(0, 0), 1.5);
+  EXPECT_TRUE(std::isnan(t.at(0, 1)));
+  EXPECT_EQ(t.col("b"), 1);
+  EXPECT_EQ(t.col("zz"), -1);
+}
+
+TEST(Csv, ErrorsNameFileLineAndField) {
+  CsvTable t;
+  std::string err;
+  EXPECT_FALSE(read_csv(write_file("bad1.csv", "a,b\n1,2\n3,x\n"), t, err));
+  EXPECT_NE(err.find("bad1.csv:3: field 2 (b)"), std::string::npos) << err;
+  EXPECT_FALSE(read_csv(write_file("bad2.csv", "a,b\n1,2,3\n"), t, err));
+  EXPECT_NE(err.find(":2:"), std::string::npos) << err;
+  EXPECT_FALSE(read_csv(write_file("bad3.csv", "a,b\n1\n"), t, err));
+  EXPECT_NE(err.find("1 fields, header has 2"), std::string::npos) << err;
+  EXPECT_FALSE(read_csv(write_file("empty.csv", ""), t, err));
+  EXPECT_FALSE(read_csv("/nonexistent/file.csv", t, err));
+}
+
+TEST(Csv, WriterIsAtomic) {
+  const std::string p = ::testing::TempDir() + "/atomic.csv";
+  std::remove(p.c_str());
+  std::string err;
+  {
+    CsvWriter w;
+    ASSERT_TRUE(w.open(p, {"t_s", "x"}, {3, 2}, err));
+    const double row[2] = {0.5, -1.25};
+    w.row(row);
+    // Destroyed without close(): the run failed, nothing must be left.
+  }
+  EXPECT_FALSE(std::ifstream(p).good());
+  EXPECT_FALSE(std::ifstream(p + ".partial").good());
+  CsvWriter w;
+  ASSERT_TRUE(w.open(p, {"t_s", "x"}, {3, 2}, err));
+  const double row[2] = {0.5, NAN};
+  w.row(row);
+  ASSERT_TRUE(w.close(err)) << err;
+  std::ifstream f(p);
+  std::string all((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(all, "t_s,x\n0.500,nan\n");
+}
+
+TEST(Recording, SingleFootGoesToTheRightBootAndTwoFootPrefixesAreRead) {
+  Recording r;
+  std::string err;
+  ASSERT_TRUE(load_recording(write_file("one.csv",
+      "t_s,ax_mps2,ay_mps2,az_mps2,gx_radps,gy_radps,gz_radps\n0,0,0,9.8,0,0,0\n0.01,0,0,9.8,0,0,0\n"), r, err)) << err;
+  EXPECT_FALSE(r.two_feet);
+  EXPECT_TRUE(r.feet[1].present);
+  EXPECT_FALSE(r.feet[0].present);
+  EXPECT_FALSE(load_recording(write_file("noimu.csv", "t_s,x\n0,1\n1,2\n"), r, err));
+  EXPECT_NE(err.find("no IMU columns"), std::string::npos);
+}
+
+// The development data's quirks (shared/data/README.md), counted exactly.
+TEST(Recording, SharedDataQuirksAreCounted) {
+  const std::string dir = MAGSTRIDE_TEST_DATA_DIR;
+  Recording r;
+  std::string err;
+  if (!std::ifstream(dir + "/xio/short_walk.csv").good()) GTEST_SKIP() << "no shared data at " << dir;
+  ASSERT_TRUE(load_recording(dir + "/xio/short_walk.csv", r, err)) << err;
+  EXPECT_EQ(r.rows, 16539u);
+  EXPECT_EQ(r.repeated_rows, 205u);  // the README: 205 rows repeat the previous row
+  ASSERT_TRUE(load_recording(dir + "/openshoe/Measurement_100521_2.csv", r, err)) << err;
+  size_t nan_mag = 0;
+  for (const auto& m : r.feet[1].mag_uT) nan_mag += !m.allFinite();
+  EXPECT_EQ(nan_mag, 498u);  // the README's table
+  EXPECT_EQ(r.nan_imu_rows, 0u);
+  ASSERT_TRUE(load_recording(dir + "/pyshoe_vicon/2017-11-22-11-22-03.csv", r, err)) << err;
+  EXPECT_EQ(r.rows, 6490u);
+  EXPECT_TRUE(r.feet[1].has_truth_pos);
+  EXPECT_TRUE(r.has_sidecar);
+}
+
+}  // namespace
+}  // namespace magstride::rec

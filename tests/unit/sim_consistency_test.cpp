@@ -1,0 +1,97 @@
+// Simulator self-consistency: noise-free sensors integrated by the navigation
+// reproduce the truth, and the truth itself is physically sane.
+#include <cstdlib>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "host/recording/recording.h"
+#include "tools/eval/evaluation.h"
+
+namespace magstride {
+namespace {
+
+std::string simulate(const std::string& scenario, int seed, const std::string& extra) {
+  const std::string out = ::testing::TempDir() + "/sim_" + scenario + "_" + std::to_string(seed) + ".csv";
+  const std::string cmd = std::string(MAGSTRIDE_SIM_EXE) + " --quiet --scenario " + scenario +
+                          " --seed " + std::to_string(seed) + " " + extra + " -o " + out;
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  return out;
+}
+
+class IdealStraight59 : public ::testing::TestWithParam<int> {};
+
+TEST_P(IdealStraight59, TrackMatchesTruthWithinOneCentimetre) {
+  rec::Recording r;
+  std::string err;
+  ASSERT_TRUE(rec::load_recording(simulate("straight59", GetParam(), "--ideal"), r, err)) << err;
+  eval::EvalResult res;
+  ASSERT_TRUE(eval::evaluate(r, eval::EvalOptions(), res, err)) << err;
+  for (const char* foot : {"left", "right"}) {
+    const auto& f = res.metrics["feet"][foot];
+    EXPECT_NEAR(f["distance_m"].get<double>(), 59.0, 0.3);
+    EXPECT_LT(f["horizontal_max_error_m"].get<double>(), 0.01) << foot;
+    EXPECT_LT(f["vertical_max_abs_error_m"].get<double>(), 0.01) << foot;
+  }
+}
+// Seeds drawn once at random (not picked): gait variation and heading differ.
+INSTANTIATE_TEST_SUITE_P(Seeds, IdealStraight59, ::testing::Values(31337, 8086, 271828));
+
+TEST(Simulator, GaitIsPlausibleAndMixedRouteCloses) {
+  const std::string path = simulate("mixed500", 77, "");
+  rec::Recording r;
+  std::string err;
+  ASSERT_TRUE(rec::load_recording(path, r, err)) << err;
+  ASSERT_TRUE(r.two_feet);
+  ASSERT_TRUE(r.has_sidecar);
+  EXPECT_TRUE(r.sidecar["ground_truth"]["loop"].get<bool>());
+  EXPECT_GT(r.sidecar["route_length_m"].get<double>(), 500.0);
+  for (int f = 0; f < 2; ++f) {
+    const auto& fd = r.feet[f];
+    size_t still = 0;
+    double peak_gyro = 0, peak_acc = 0, z_max = -1e9;
+    for (size_t k = 0; k < r.rows; ++k) {
+      still += fd.gt_stance[k];
+      peak_gyro = std::max(peak_gyro, fd.gyro_radps[k].norm());
+      peak_acc = std::max(peak_acc, fd.accel_mps2[k].norm());
+      z_max = std::max(z_max, fd.gt_pos_m[k].z());
+    }
+    const double still_frac = double(still) / double(r.rows);
+    EXPECT_GT(still_frac, 0.40);  // includes the stops
+    EXPECT_LT(still_frac, 0.70);
+    EXPECT_GT(peak_gyro, 5.0);     // swing pitch rates of real gait: 6-12 rad/s
+    EXPECT_LT(peak_gyro, 20.0);
+    EXPECT_GT(peak_acc, 3 * 9.8);  // heel strike
+    EXPECT_GT(z_max, 12 * 0.17);   // the stairs were climbed
+    EXPECT_LT((fd.gt_pos_m.back() - fd.gt_pos_m.front()).norm(), 0.05);
+  }
+  // The magnetometer runs at its own ODR: rows without a sample are NaN.
+  size_t mag = 0;
+  for (const auto& m : r.feet[1].mag_uT) mag += m.allFinite();
+  EXPECT_NEAR(double(mag) / double(r.rows), 155.0 / 400.0, 0.01);
+}
+
+TEST(Simulator, SameSeedSameOutputDifferentSeedDifferent) {
+  auto read = [](const std::string& p) {
+    std::ifstream f(p);
+    return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  };
+  const std::string a = read(simulate("straight59", 5, "--rate 100"));
+  const std::string a_again = read(simulate("straight59", 5, "--rate 100"));
+  const std::string b = read(simulate("straight59", 6, "--rate 100"));
+  EXPECT_EQ(a, a_again);
+  EXPECT_NE(a, b);
+}
+
+TEST(Simulator, BadArgumentsFailWithMessage) {
+  const std::string sim = MAGSTRIDE_SIM_EXE;
+  EXPECT_NE(std::system((sim + " --scenario nosuch -o /tmp/x.csv 2>/dev/null").c_str()), 0);
+  EXPECT_NE(std::system((sim + " --scenario straight59 2>/dev/null").c_str()), 0);
+  EXPECT_NE(std::system((sim + " --scenario straight59 --rate abc -o /tmp/x.csv 2>/dev/null").c_str()), 0);
+  EXPECT_EQ(std::system((sim + " --help >/dev/null").c_str()), 0);
+}
+
+}  // namespace
+}  // namespace magstride
