@@ -18,17 +18,28 @@ void ErrorStateFilter<T>::reset() {
 template <typename T>
 void ErrorStateFilter<T>::predict(const Vec3<T>& f_n_mps2, const Quat<T>& q_nav_from_body,
                                   T dt_s) {
-  const Mat3<T> C = q_nav_from_body.toRotationMatrix();
-  Cov F = Cov::Identity();
-  F.template block<3, 3>(kPos, kVel) = Mat3<T>::Identity() * dt_s;
-  F.template block<3, 3>(kVel, kAtt) = -skew(f_n_mps2) * dt_s;
-  F.template block<3, 3>(kVel, kAccBias) = -C * dt_s;
-  F.template block<3, 3>(kAtt, kGyroBias) = -C * dt_s;
+  // F = I + A with four non-zero 3x3 blocks of A:
+  //   A[p,v] = I dt, A[v,phi] = -[f x] dt, A[v,ba] = -C dt, A[phi,bg] = -C dt.
+  // P' = F P F' = P + M + M' + M A' with M = A P, whose only non-zero rows are
+  // p, v and phi. Done by blocks this is ~6x fewer multiply-adds than the dense
+  // 15x15 product (the dense form is kept in the tests as the reference).
+  const Mat3<T> Cdt = q_nav_from_body.toRotationMatrix() * dt_s;
+  const Mat3<T> Fdt = skew(f_n_mps2) * dt_s;
+  Eigen::Matrix<T, 9, kN> M;
+  M.template block<3, kN>(0, 0) = dt_s * P_.template block<3, kN>(kVel, 0);
+  M.template block<3, kN>(3, 0) = -Fdt.lazyProduct(P_.template block<3, kN>(kAtt, 0)) -
+                                  Cdt.lazyProduct(P_.template block<3, kN>(kAccBias, 0));
+  M.template block<3, kN>(6, 0) = -Cdt.lazyProduct(P_.template block<3, kN>(kGyroBias, 0));
+  // M A' (9x9): columns p, v, phi.
+  Eigen::Matrix<T, 9, 9> MAt;
+  MAt.template block<9, 3>(0, 0) = dt_s * M.template block<9, 3>(0, kVel);
+  MAt.template block<9, 3>(0, 3) = -M.template block<9, 3>(0, kAtt).lazyProduct(Fdt.transpose()) -
+                                   M.template block<9, 3>(0, kAccBias).lazyProduct(Cdt.transpose());
+  MAt.template block<9, 3>(0, 6) = -M.template block<9, 3>(0, kGyroBias).lazyProduct(Cdt.transpose());
 
-  // lazyProduct: coefficient-based products. Eigen's blocked GEMM path for
-  // 15x15 keeps a heap fallback (malloc in the link), which the target forbids.
-  const Cov FP = F.lazyProduct(P_);
-  P_ = FP.lazyProduct(F.transpose());
+  P_.template block<9, kN>(0, 0) += M;
+  P_.template block<kN, 9>(0, 0) += M.transpose();
+  P_.template block<9, 9>(0, 0) += MAt;
 
   const auto sq = [](T x) { return x * x; };
   const T qv = sq(noise_.accel_noise_mps2_rthz) * dt_s;
@@ -69,12 +80,15 @@ T ErrorStateFilter<T>::update_block(NavState<T>& state, int block, const Vec3<T>
   const Eigen::Matrix<T, kN, 3> K = PHt.lazyProduct(S_inv);
   const ErrVec dx = K.lazyProduct(innovation);
 
-  // Joseph form: P = (I - K H) P (I - K H)' + K R K'.
-  Cov IKH = Cov::Identity();
-  IKH.template block<kN, 3>(0, block) -= K;
-  const Cov tmp = IKH.lazyProduct(P_);
-  P_ = tmp.lazyProduct(IKH.transpose());
-  P_ += r * K.lazyProduct(K.transpose());
+  // Joseph form, expanded for an H that selects a block (P_b = H P, 3x15):
+  //   (I - K H) P (I - K H)' + K R K' = P - K P_b - (K P_b)' + K S K'.
+  // Algebraically identical for any gain, at 15x15x3 instead of 2 x 15^3
+  // multiply-adds; symmetrised after. The hour-long float test guards PD.
+  const Eigen::Matrix<T, 3, kN> Pb = PHt.transpose();
+  const Cov KPb = K.lazyProduct(Pb);
+  const Eigen::Matrix<T, kN, 3> KS = K.lazyProduct(S);
+  P_ -= KPb + KPb.transpose();
+  P_ += KS.lazyProduct(K.transpose());
   P_ = T(0.5) * (P_ + P_.transpose()).eval();
 
   inject(state, dx);

@@ -79,16 +79,25 @@ FootOutput<T> FootNavigator<T>::step(const ImuSample<T>& sample) {
       align_gyro_sum_ += sample.gyro_b_radps;
       ++align_count_;
       if (sample.time_us - align_start_us_ >= config_.align_us) align(sample);
+      prev_ = sample;
+      have_prev_ = true;
+      out.state = state_;
+      out.aligned = aligned_;
+      return out;
+    }
+    if (align_count_ > 0 && prev_.time_us - align_start_us_ >= config_.align_min_us) {
+      // Motion after a short still period: align at its last still sample and
+      // navigate this sample from there.
+      align(prev_);
     } else {
       align_accel_sum_.setZero();
       align_gyro_sum_.setZero();
       align_count_ = 0;
+      prev_ = sample;
+      have_prev_ = true;
+      out.state = state_;
+      return out;
     }
-    prev_ = sample;
-    have_prev_ = true;
-    out.state = state_;
-    out.aligned = aligned_;
-    return out;
   }
 
   const T dt_s = T(sample.time_us - prev_.time_us) * T(1e-6);

@@ -3,8 +3,11 @@
 // Push API (as PX4's EKF2): step() takes one sample and returns the foot's state
 // and stance event at that sample. No allocation, bounded work per call.
 //
-// Alignment: the first still period of at least align_us gives roll and pitch
-// (from the mean specific force) and the gyro bias (from the mean rate). Heading
+// Alignment: the first still period gives roll and pitch (from the mean
+// specific force) and the gyro bias (from the mean rate). It completes when the
+// period has lasted align_us, or when the foot starts moving after at least
+// align_min_us of stillness (real recordings often start walking within half a
+// second; the filter refines tilt and bias at every stance after). Heading
 // is not observable, so the frame is chosen such that the sensor's x axis,
 // projected on the horizontal plane, points along the navigation frame's +x.
 #pragma once
@@ -26,6 +29,7 @@ struct FootNavConfig {
   StanceSegmenterConfig stance;
   FilterNoise<T> noise;
   int64_t align_us = 1000000;
+  int64_t align_min_us = 200000;
   bool zero_rate_update = true;
 };
 

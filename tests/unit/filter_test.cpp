@@ -185,3 +185,41 @@ TEST(ErrorStateFilter, FloatCovarianceStaysSymmetricPositiveDefiniteForAnHour) {
 
 }  // namespace
 }  // namespace magstride
+
+namespace magstride {
+namespace {
+
+// The block-sparse prediction equals the dense F P F' + Q it replaces.
+TEST(ErrorStateFilter, SparsePredictionEqualsDenseProduct) {
+  FilterNoise<double> noise;
+  ErrorStateFilter<double> filter(noise);
+  sim::Rng rng(11);
+  // A dense, correlated P to start from.
+  Eigen::Matrix<double, 15, 15> L;
+  for (int i = 0; i < 15; ++i)
+    for (int j = 0; j < 15; ++j) L(i, j) = j <= i ? rng.normal(0.1) : 0.0;
+  filter.covariance() = L * L.transpose() + 1e-6 * Eigen::Matrix<double, 15, 15>::Identity();
+  const Eigen::Matrix<double, 15, 15> P0 = filter.covariance();
+  const Eigen::Vector3d f(1.2, -0.4, 9.9);
+  const Eigen::Quaterniond q(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, -1, 0.2).normalized()));
+  const double dt = 0.0025;
+  filter.predict(f, q, dt);
+
+  Eigen::Matrix<double, 15, 15> F = Eigen::Matrix<double, 15, 15>::Identity();
+  const Eigen::Matrix3d C = q.toRotationMatrix();
+  F.block<3, 3>(0, 3) = Eigen::Matrix3d::Identity() * dt;
+  F.block<3, 3>(3, 6) = -skew(Eigen::Vector3d(f)) * dt;
+  F.block<3, 3>(3, 9) = -C * dt;
+  F.block<3, 3>(6, 12) = -C * dt;
+  Eigen::Matrix<double, 15, 15> P = F * P0 * F.transpose();
+  for (int i = 0; i < 3; ++i) {
+    P(3 + i, 3 + i) += noise.accel_noise_mps2_rthz * noise.accel_noise_mps2_rthz * dt;
+    P(6 + i, 6 + i) += noise.gyro_noise_radps_rthz * noise.gyro_noise_radps_rthz * dt;
+    P(9 + i, 9 + i) += noise.accel_bias_rw_mps3_rthz * noise.accel_bias_rw_mps3_rthz * dt;
+    P(12 + i, 12 + i) += noise.gyro_bias_rw_radps2_rthz * noise.gyro_bias_rw_radps2_rthz * dt;
+  }
+  EXPECT_LT((filter.covariance() - P).cwiseAbs().maxCoeff(), 1e-14);
+}
+
+}  // namespace
+}  // namespace magstride

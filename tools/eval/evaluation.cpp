@@ -56,6 +56,7 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     nb.init_accel_bias_sigma_mps2 = T(na.init_accel_bias_sigma_mps2);
     nb.init_gyro_bias_sigma_radps = T(na.init_gyro_bias_sigma_radps);
     b.align_us = a.align_us;
+    b.align_min_us = a.align_min_us;
     b.zero_rate_update = a.zero_rate_update;
   }
   NavPipeline<T> nav(cfg);
@@ -345,7 +346,14 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
         tr.alignment = "initial pose from truth (position and heading at alignment)";
         rot = heading_of_body_x(fd.gt_q_world_from_body[a]);
       } else {
-        tr.alignment = "start shifted, rotated about z to the truth at the first point >= 0.8 m away";
+        // Position-only truth (PyShoe's Vicon set): its frame pairs with a
+        // North-East navigation frame, as the source's own EKF uses (NED), so
+        // the horizontal axes of our ENU estimate are swapped (a reflection)
+        // before PyShoe's alignment. Measured on 2017-11-22-11-22-03: ARMSE
+        // 0.95 m without the swap (a mirror image of the truth), 0.08 m with.
+        tr.alignment = "ENU estimate as North-East, start shifted, rotated about z to the truth "
+                       "at the first point >= 0.8 m away (PyShoe's rule)";
+        for (auto& p : tr.pos_nav_m) std::swap(p.x(), p.y());
         rot = pyshoe_rotation(tr.pos_nav_m, fd.gt_pos_m, a);
       }
       const Eigen::Matrix3d Rz = Eigen::AngleAxisd(rot, Vector3d::UnitZ()).toRotationMatrix();

@@ -33,7 +33,9 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz);
 
 struct FootTrack {
   bool present = false;
-  std::vector<Eigen::Vector3d> pos_nav_m;  // per sample, navigation frame
+  // Per sample, navigation frame (ENU; for position-only truth, North-East-Up:
+  // see the alignment in evaluation.cpp).
+  std::vector<Eigen::Vector3d> pos_nav_m;
   std::vector<Eigen::Vector3d> pos_world_m;  // aligned to the truth's frame (if any)
   std::vector<double> yaw_nav_rad;
   std::vector<uint8_t> stance, still;
