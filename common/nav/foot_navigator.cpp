@@ -10,7 +10,8 @@ FootNavigator<T>::FootNavigator(const FootNavConfig<T>& config)
       strapdown_(config.strapdown),
       detector_(config.detector),
       segmenter_(config.stance),
-      filter_(config.noise) {}
+      filter_(config.noise),
+      delay_(config.detector_centered ? (detector_.config().window - 1) / 2 : 0) {}
 
 template <typename T>
 void FootNavigator<T>::align(const ImuSample<T>& sample) {
@@ -44,31 +45,62 @@ void FootNavigator<T>::align(const ImuSample<T>& sample) {
   filter_.reset();
   strapdown_.reset_history();
   prev_ = sample;
-  have_prev_ = true;
   aligned_ = true;
 }
 
 template <typename T>
 FootOutput<T> FootNavigator<T>::step(const ImuSample<T>& sample) {
-  ++counters_.samples;
-  FootOutput<T> out;
-  out.time_us = sample.time_us;
+  return step_impl(sample, -1);
+}
 
-  if (have_prev_ && sample.time_us <= prev_.time_us) {
+template <typename T>
+FootOutput<T> FootNavigator<T>::step(const ImuSample<T>& sample, bool still_override) {
+  return step_impl(sample, still_override ? 1 : 0);
+}
+
+template <typename T>
+FootOutput<T> FootNavigator<T>::step_impl(const ImuSample<T>& sample, int still_override) {
+  ++counters_.samples;
+  if (have_input_ && sample.time_us <= last_input_us_) {
     // Repeated or backwards timestamps carry no new interval; the sample is
     // counted and skipped rather than integrated with dt <= 0.
-    if (sample.time_us == prev_.time_us) {
+    if (sample.time_us == last_input_us_) {
       ++counters_.zero_dt;
     } else {
       ++counters_.negative_dt;
     }
-    out.state = state_;
-    out.aligned = aligned_;
-    out.in_stance = segmenter_.in_stance();
+    FootOutput<T> out = last_out_;
+    out.valid = false;
     return out;
   }
+  have_input_ = true;
+  last_input_us_ = sample.time_us;
 
-  out.still = detector_.push(sample);
+  bool still = detector_.push(sample);
+  // The detector's window ends at this sample; with a centred window its
+  // decision is about the sample `delay_` steps back, which is processed now.
+  // An override is about that same delayed sample (the caller's labels are
+  // indexed like the outputs).
+  if (still_override >= 0) still = still_override != 0;
+  fifo_[fifo_head_] = sample;
+  fifo_head_ = (fifo_head_ + 1) % (delay_ + 1);
+  if (fifo_count_ < delay_ + 1) ++fifo_count_;
+  if (fifo_count_ < delay_ + 1) {
+    FootOutput<T> out;
+    out.time_us = sample.time_us;
+    out.valid = false;
+    return out;
+  }
+  last_out_ = process(fifo_[fifo_head_], still);
+  return last_out_;
+}
+
+template <typename T>
+FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) {
+  FootOutput<T> out;
+  out.time_us = sample.time_us;
+  out.valid = true;
+  out.still = still;
   out.event = segmenter_.update(out.still, sample.time_us);
   out.in_stance = segmenter_.in_stance();
 
@@ -80,7 +112,6 @@ FootOutput<T> FootNavigator<T>::step(const ImuSample<T>& sample) {
       ++align_count_;
       if (sample.time_us - align_start_us_ >= config_.align_us) align(sample);
       prev_ = sample;
-      have_prev_ = true;
       out.state = state_;
       out.aligned = aligned_;
       return out;
@@ -94,7 +125,6 @@ FootOutput<T> FootNavigator<T>::step(const ImuSample<T>& sample) {
       align_gyro_sum_.setZero();
       align_count_ = 0;
       prev_ = sample;
-      have_prev_ = true;
       out.state = state_;
       return out;
     }

@@ -31,11 +31,17 @@ struct FootNavConfig {
   int64_t align_us = 1000000;
   int64_t align_min_us = 200000;
   bool zero_rate_update = true;
+  // Centred detector window (OpenShoe's convention): the still decision for a
+  // sample uses (W-1)/2 samples after it, so the output lags the input by that
+  // many samples (5 ms at 400 Hz, W=5). A trailing window has no lag but
+  // applies ZUPTs to the first, slow samples of heel-off.
+  bool detector_centered = true;
 };
 
 template <typename T>
 struct FootOutput {
-  int64_t time_us = 0;
+  int64_t time_us = 0;     // of the sample this output is about (see delay())
+  bool valid = false;      // false while the detector's look-ahead fills, or for a skipped sample
   NavState<T> state;
   bool aligned = false;
   bool still = false;      // the detector's raw flag
@@ -56,6 +62,12 @@ class FootNavigator {
   explicit FootNavigator(const FootNavConfig<T>& config);
 
   FootOutput<T> step(const ImuSample<T>& sample);
+  // The same with the still decision given from outside (reference labels in
+  // an evaluation, e.g. PyShoe's optimal-threshold labels); the detector still
+  // runs so that its statistic and delay stay as usual.
+  FootOutput<T> step(const ImuSample<T>& sample, bool still_override);
+  // Samples between the newest input and the sample an output is about.
+  int delay() const { return delay_; }
 
   const NavState<T>& state() const { return state_; }
   NavState<T>& mutable_state() { return state_; }
@@ -67,6 +79,8 @@ class FootNavigator {
 
  private:
   void align(const ImuSample<T>& sample);
+  FootOutput<T> process(const ImuSample<T>& sample, bool still);
+  FootOutput<T> step_impl(const ImuSample<T>& sample, int still_override);
 
   FootNavConfig<T> config_;
   Strapdown<T> strapdown_;
@@ -74,8 +88,13 @@ class FootNavigator {
   StanceSegmenter segmenter_;
   ErrorStateFilter<T> filter_;
   NavState<T> state_;
+  int delay_;
+  ImuSample<T> fifo_[ZeroVelocityDetector<T>::kMaxWindow];
+  int fifo_head_ = 0, fifo_count_ = 0;
+  bool have_input_ = false;
+  int64_t last_input_us_ = 0;
+  FootOutput<T> last_out_;
   ImuSample<T> prev_;
-  bool have_prev_ = false;
   bool aligned_ = false;
   // Alignment accumulators (double-free: sums of up to a few thousand samples
   // of O(10) values keep ~1e-6 relative precision in float, enough for tilt).

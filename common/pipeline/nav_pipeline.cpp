@@ -12,7 +12,9 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
   PipelineOutput<T> out;
   out.time_us = input.time_us;
   for (int i = 0; i < kFootCount; ++i) {
-    if (config_.foot_present[i]) out.foot[i] = feet_[i].step(input.imu[i]);
+    if (!config_.foot_present[i]) continue;
+    out.foot[i] = input.still_override[i] < 0 ? feet_[i].step(input.imu[i])
+                                               : feet_[i].step(input.imu[i], input.still_override[i] != 0);
   }
   return out;
 }

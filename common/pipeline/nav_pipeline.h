@@ -24,6 +24,9 @@ template <typename T>
 struct PipelineInput {
   int64_t time_us = 0;
   ImuSample<T> imu[kFootCount];
+  // -1: the detector decides; 0/1: externally given still flag for the sample
+  // each foot's output is about (see FootNavigator::step).
+  int8_t still_override[kFootCount] = {-1, -1};
 };
 
 template <typename T>

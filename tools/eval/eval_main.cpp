@@ -23,11 +23,15 @@ error against its truth columns.
   --window N          detector window in samples (default ~12.5 ms)
   --precision P       float (default, as on the MCU) or double (the oracle)
   --latitude-deg DEG  for gravity and Earth rate (default 52.23)
+  --zv-labels F:COL   take the still decision from column COL of CSV F (one row
+                      per recording row, e.g. PyShoe's *_zv.csv) instead of the
+                      detector: separates detector errors from filter errors
   --set NAME=VALUE    override a filter or detector parameter (repeatable):
                       accel_noise gyro_noise accel_bias_rw gyro_bias_rw
                       zupt_sigma zaru_sigma init_tilt_sigma
                       init_accel_bias_sigma init_gyro_bias_sigma
-                      sigma_accel sigma_gyro min_stance_s zaru (0/1); SI units
+                      sigma_accel sigma_gyro min_stance_s zaru (0/1)
+                      centered (0/1: trailing detector window); SI units
   -h, --help          this text
 )";
 
@@ -48,6 +52,7 @@ int main(int argc, char** argv) {
   eval::EvalOptions opt;
   std::string path, track, plot;
   bool json_out = false;
+  std::string zv_arg;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -81,6 +86,7 @@ int main(int argc, char** argv) {
       else if (p == "double") opt.use_double = true;
       else die("--precision is float or double");
     } else if (a == "--latitude-deg") opt.latitude_deg = number(next());
+    else if (a == "--zv-labels") zv_arg = next();
     else if (a == "--set") {
       const std::string kv = next();
       const auto eq = kv.find('=');
@@ -98,6 +104,11 @@ int main(int argc, char** argv) {
   rec::Recording r;
   std::string error;
   if (!rec::load_recording(path, r, error)) die(error);
+  if (!zv_arg.empty()) {
+    const auto colon = zv_arg.rfind(':');
+    if (colon == std::string::npos) die("--zv-labels takes FILE:COLUMN");
+    if (!eval::read_zv_labels(zv_arg.substr(0, colon), zv_arg.substr(colon + 1), opt.zv_labels, error)) die(error);
+  }
   eval::EvalResult res;
   if (!eval::evaluate(r, opt, res, error)) die(error);
   if (!track.empty() && !eval::write_track_csv(r, res, track, error)) die(error);

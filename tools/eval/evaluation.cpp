@@ -26,7 +26,8 @@ double median_dt_s(const std::vector<int64_t>& t) {
 }
 
 template <typename T>
-void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg_d, EvalResult& out) {
+void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg_d,
+                    const std::vector<uint8_t>& zv_labels, EvalResult& out) {
   PipelineConfig<T> cfg;
   for (int f = 0; f < kFootCount; ++f) {
     cfg.foot_present[f] = cfg_d.foot_present[f];
@@ -58,6 +59,7 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     b.align_us = a.align_us;
     b.align_min_us = a.align_min_us;
     b.zero_rate_update = a.zero_rate_update;
+    b.detector_centered = a.detector_centered;
   }
   NavPipeline<T> nav(cfg);
   const size_t n = rec.rows;
@@ -70,6 +72,13 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     tr.stance.assign(n, 0);
     tr.still.assign(n, 0);
   }
+  // Outputs lag the inputs by the detector's look-ahead (FootNavigator::delay);
+  // each output is stored at the index of the sample it is about, and rows no
+  // output covered (skipped repeats, NaN rows, the last look-ahead) carry the
+  // previous estimate forward.
+  std::vector<size_t> pushed[kFootCount];
+  std::vector<uint8_t> filled[kFootCount];
+  for (int f = 0; f < kFootCount; ++f) filled[f].assign(n, 0);
   PipelineInput<T> in;
   for (size_t k = 0; k < n; ++k) {
     in.time_us = rec.time_us[k];
@@ -81,27 +90,42 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
       in.imu[f].gyro_b_radps = rec.feet[f].gyro_radps[k].template cast<T>();
       usable &= rec.feet[f].accel_mps2[k].allFinite() && rec.feet[f].gyro_radps[k].allFinite();
     }
-    if (!usable) {
-      // A NaN IMU row is counted by the reader and carried over as the previous estimate.
-      for (int f = 0; f < kFootCount; ++f) {
-        if (!cfg.foot_present[f] || k == 0) continue;
-        auto& tr = out.feet[f];
-        tr.pos_nav_m[k] = tr.pos_nav_m[k - 1];
-        tr.yaw_nav_rad[k] = tr.yaw_nav_rad[k - 1];
-      }
-      continue;
+    if (!usable) continue;  // counted by the reader
+    const bool repeat = k > 0 && rec.time_us[k] <= rec.time_us[k - 1];
+    for (int f = 0; f < kFootCount; ++f) {
+      if (!cfg.foot_present[f]) continue;
+      if (!repeat) pushed[f].push_back(k);
+      const size_t d = size_t(nav.foot(f).delay());
+      in.still_override[f] = -1;
+      if (!zv_labels.empty() && pushed[f].size() > d)
+        in.still_override[f] = int8_t(zv_labels[pushed[f][pushed[f].size() - 1 - d]] ? 1 : 0);
     }
     const PipelineOutput<T> o = nav.step(in);
     for (int f = 0; f < kFootCount; ++f) {
       if (!cfg.foot_present[f]) continue;
-      auto& tr = out.feet[f];
       const auto& fo = o.foot[f];
-      tr.pos_nav_m[k] = fo.state.pos_n_m.template cast<double>();
+      if (!fo.valid) continue;
+      const size_t d = size_t(nav.foot(f).delay());
+      const size_t idx = pushed[f][pushed[f].size() - 1 - d];
+      auto& tr = out.feet[f];
+      tr.pos_nav_m[idx] = fo.state.pos_n_m.template cast<double>();
       const Eigen::Matrix3d C = fo.state.q_nav_from_body.template cast<double>().toRotationMatrix();
-      tr.yaw_nav_rad[k] = std::atan2(C(1, 0), C(0, 0));
-      tr.stance[k] = fo.in_stance ? 1 : 0;
-      tr.still[k] = fo.still ? 1 : 0;
-      if (fo.aligned && tr.align_index < 0) tr.align_index = long(k);
+      tr.yaw_nav_rad[idx] = std::atan2(C(1, 0), C(0, 0));
+      tr.stance[idx] = fo.in_stance ? 1 : 0;
+      tr.still[idx] = fo.still ? 1 : 0;
+      filled[f][idx] = 1;
+      if (fo.aligned && tr.align_index < 0) tr.align_index = long(idx);
+    }
+  }
+  for (int f = 0; f < kFootCount; ++f) {
+    if (!cfg.foot_present[f]) continue;
+    auto& tr = out.feet[f];
+    for (size_t k = 1; k < n; ++k) {
+      if (filled[f][k]) continue;
+      tr.pos_nav_m[k] = tr.pos_nav_m[k - 1];
+      tr.yaw_nav_rad[k] = tr.yaw_nav_rad[k - 1];
+      tr.stance[k] = tr.stance[k - 1];
+      tr.still[k] = tr.still[k - 1];
     }
   }
   for (int f = 0; f < kFootCount; ++f)
@@ -235,7 +259,7 @@ const std::vector<std::string>& param_names() {
   static const std::vector<std::string> names = {
       "accel_noise", "gyro_noise", "accel_bias_rw", "gyro_bias_rw", "zupt_sigma", "zaru_sigma",
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
-      "sigma_gyro", "min_stance_s", "zaru"};
+      "sigma_gyro", "min_stance_s", "zaru", "centered"};
   return names;
 }
 
@@ -269,6 +293,8 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         f.stance.min_stance_us = int64_t(std::llround(value * 1e6));
       } else if (name == "zaru") {
         f.zero_rate_update = value != 0.0;
+      } else if (name == "centered") {
+        f.detector_centered = value != 0.0;
       } else if (double* slot = param_slot(f, name)) {
         *slot = value;
       }
@@ -277,8 +303,27 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
   return cfg;
 }
 
+bool read_zv_labels(const std::string& path, const std::string& column, std::vector<uint8_t>& out,
+                    std::string& error) {
+  rec::CsvTable t;
+  if (!rec::read_csv(path, t, error)) return false;
+  const int c = t.col(column);
+  if (c < 0) {
+    error = path + ":1: no column '" + column + "'";
+    return false;
+  }
+  out.resize(t.rows);
+  for (size_t r = 0; r < t.rows; ++r) out[r] = t.at(r, c) > 0.5 ? 1 : 0;
+  return true;
+}
+
 bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out, std::string& error) {
   out = EvalResult();
+  if (!opt.zv_labels.empty() && opt.zv_labels.size() != rec.rows) {
+    error = rec.path + ": " + std::to_string(opt.zv_labels.size()) + " zero-velocity labels for " +
+            std::to_string(rec.rows) + " rows";
+    return false;
+  }
   const double dt = median_dt_s(rec.time_us);
   if (dt <= 0) {
     error = rec.path + ": timestamps never increase";
@@ -288,9 +333,9 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
   PipelineConfig<double> cfg = default_config(opt, out.rate_hz);
   for (int f = 0; f < kFootCount; ++f) cfg.foot_present[f] = rec.feet[f].present;
   if (opt.use_double) {
-    run_navigation<double>(rec, cfg, out);
+    run_navigation<double>(rec, cfg, opt.zv_labels, out);
   } else {
-    run_navigation<float>(rec, cfg, out);
+    run_navigation<float>(rec, cfg, opt.zv_labels, out);
   }
 
   json m;

@@ -22,7 +22,14 @@ struct EvalOptions {
   int window = 0;           // 0: default for the rate
   // Overrides by name (see kParamNames in evaluation.cpp / --set in --help).
   std::vector<std::pair<std::string, double>> params;
+  // Reference still labels (one per recording row) replacing the detector's
+  // decision, for the one-foot case; empty: the detector decides.
+  std::vector<uint8_t> zv_labels;
 };
+
+// Reads a column of 0/1 labels from a CSV (e.g. PyShoe's *_zv.csv).
+bool read_zv_labels(const std::string& path, const std::string& column, std::vector<uint8_t>& out,
+                    std::string& error);
 
 // Names accepted by EvalOptions::params; returns false for an unknown name.
 bool is_known_param(const std::string& name);
