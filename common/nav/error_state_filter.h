@@ -24,10 +24,17 @@ namespace magstride {
 
 template <typename T>
 struct FilterNoise {
-  T accel_noise_mps2_rthz = T(0.002);      // velocity random walk density
-  T gyro_noise_radps_rthz = T(2e-4);       // angle random walk density
-  T accel_bias_rw_mps3_rthz = T(1e-4);
-  T gyro_bias_rw_radps2_rthz = T(1e-5);
+  // Process noise as densities. Deliberately far above the ADIS16470's own
+  // figures (VRW 6e-4 m/s^2/sqrt(Hz), ARW 1e-4 rad/s/sqrt(Hz)): it has to
+  // cover what the model lacks (scale, misalignment, vibration, the foot never
+  // quite still at stance). These equal OpenShoe's and PyShoe's per-sample
+  // 0.5 m/s^2 and 0.5 deg/s at 200-250 Hz. With the data sheet's own figures
+  // the filter was overconfident on real recordings (OpenShoe loop closure
+  // 5.6 % of distance against 0.4 % with these; docs/navigation.md).
+  T accel_noise_mps2_rthz = T(0.03);
+  T gyro_noise_radps_rthz = T(5.5e-4);
+  T accel_bias_rw_mps3_rthz = T(1e-5);
+  T gyro_bias_rw_radps2_rthz = T(1e-7);
   T zupt_sigma_mps = T(0.01);
   T zaru_sigma_radps = T(0.005);
   // Initial standard deviations (after alignment).
@@ -35,11 +42,13 @@ struct FilterNoise {
   T init_vel_sigma_mps = T(1e-2);
   T init_tilt_sigma_rad = T(0.01);
   T init_yaw_sigma_rad = T(1e-3);  // heading defines the frame: nearly exact
-  // Tight on purpose: on a walking foot ZUPT barely separates accelerometer
-  // bias from tilt, and a loose prior lets the bias states soak up scale and
-  // misalignment errors, which then drive height (docs/nav-filter.md).
-  T init_accel_bias_sigma_mps2 = T(0.003);
-  T init_gyro_bias_sigma_radps = T(0.002);
+  // Bias priors are tight on purpose: on a walking foot ZUPT barely separates
+  // accelerometer bias from tilt, nor gyro bias from heading, and loose priors
+  // let the bias states soak up model errors (measured: height and loop
+  // closure several times worse, docs/navigation.md). The gyro bias is known
+  // from the alignment's still period to about its noise over that time.
+  T init_accel_bias_sigma_mps2 = T(1e-3);
+  T init_gyro_bias_sigma_radps = T(3e-5);
 };
 
 template <typename T>

@@ -30,7 +30,10 @@ struct FootNavConfig {
   FilterNoise<T> noise;
   int64_t align_us = 1000000;
   int64_t align_min_us = 200000;
-  bool zero_rate_update = true;
+  // Off by default: the zero-angular-rate update helps on the simulator's
+  // perfectly still stances but hurts on real feet, whose stance is never
+  // rotation-free (OpenShoe loops: 0.4 % without, several % with).
+  bool zero_rate_update = false;
   // Centred detector window (OpenShoe's convention): the still decision for a
   // sample uses (W-1)/2 samples after it, so the output lags the input by that
   // many samples (5 ms at 400 Hz, W=5). A trailing window has no lag but

@@ -23,9 +23,15 @@ struct DetectorConfig {
   DetectorKind kind = DetectorKind::kShoe;
   int window = 5;               // samples, 1..kMaxWindow
   T gravity_mps2 = T(9.80665);
-  T sigma_accel_mps2 = T(0.01);  // SHOE weights (OpenShoe defaults)
-  T sigma_gyro_radps = T(0.1 * 3.14159265358979 / 180.0);
-  T threshold = T(3e4);         // in the unit of the chosen statistic
+  // SHOE weights as PyShoe's (0.01 m/s^2, 0.01 deg/s): the rate term
+  // dominates, so heel-strike ringing in the accelerometer does not hide a
+  // stance. OpenShoe's 0.1 deg/s weighs the accelerometer 100x more and lost
+  // most stances of fast gait on the PyShoe recordings.
+  T sigma_accel_mps2 = T(0.01);
+  T sigma_gyro_radps = T(0.01 * 3.14159265358979 / 180.0);
+  // Still when the statistic is below this: 1e7 here means a rate of about
+  // 0.55 rad/s with a still accelerometer (docs/navigation.md for the choice).
+  T threshold = T(1e7);
 };
 
 template <typename T>

@@ -27,8 +27,15 @@ TEST_P(IdealStraight59, TrackMatchesTruthWithinOneCentimetre) {
   rec::Recording r;
   std::string err;
   ASSERT_TRUE(rec::load_recording(simulate("straight59", GetParam(), "--ideal"), r, err)) << err;
+  // Noise-free sensors need no noise margin in the detector: a threshold of
+  // 1e3 means a rate below ~5 mrad/s. The default (1e7, ~0.55 rad/s, sized for
+  // real feet) fires during the slow start of heel-off and the end of
+  // foot-flat, which on these ideal walks costs 4 cm horizontally and 9 cm in
+  // height: detector error, not integration error, which is what this checks.
+  eval::EvalOptions opt;
+  opt.threshold = 1e3;
   eval::EvalResult res;
-  ASSERT_TRUE(eval::evaluate(r, eval::EvalOptions(), res, err)) << err;
+  ASSERT_TRUE(eval::evaluate(r, opt, res, err)) << err;
   for (const char* foot : {"left", "right"}) {
     const auto& f = res.metrics["feet"][foot];
     EXPECT_NEAR(f["distance_m"].get<double>(), 59.0, 0.3);

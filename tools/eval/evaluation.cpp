@@ -281,7 +281,7 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
     f.detector.gravity_mps2 = f.strapdown.gravity_mps2;
     f.detector.window = opt.window > 0 ? opt.window : std::clamp(int(std::lround(0.0125 * rate_hz)), 3, 31);
     switch (opt.detector) {
-      case DetectorKind::kShoe: f.detector.threshold = 3e4; break;
+      case DetectorKind::kShoe: f.detector.threshold = 1e7; break;
       case DetectorKind::kAred: f.detector.threshold = 0.05; break;   // (rad/s)^2
       case DetectorKind::kAmvd: f.detector.threshold = 0.05; break;   // (m/s^2)^2
     }
