@@ -26,3 +26,6 @@ target_compile_options(magstride-eval PRIVATE -Wall -Wextra -Werror)
 find_package(benchmark REQUIRED)
 add_executable(magstride-bench-nav benchmarks/bench_nav.cpp)
 target_link_libraries(magstride-bench-nav PRIVATE magstride_eval magstride_sim benchmark::benchmark)
+
+add_executable(magstride-bench-files benchmarks/bench_files.cpp)
+target_link_libraries(magstride-bench-files PRIVATE magstride_eval)
