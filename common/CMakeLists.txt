@@ -6,6 +6,7 @@ add_library(magstride_common STATIC
   nav/stance_segmenter.cpp
   nav/foot_navigator.cpp
   pipeline/nav_pipeline.cpp
+  field/dipole_field.cpp
 )
 target_include_directories(magstride_common PUBLIC ${PROJECT_SOURCE_DIR})
 # Eigen as a system header: warnings stay about our code.
