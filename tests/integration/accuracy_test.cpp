@@ -10,16 +10,14 @@
 #include <gtest/gtest.h>
 
 #include "host/recording/recording.h"
+#include "tests/support/simulate.h"
 #include "tools/eval/evaluation.h"
 
 namespace magstride {
 namespace {
 
 nlohmann::json run(const std::string& scenario, int seed, const eval::EvalOptions& opt = {}) {
-  const std::string out = ::testing::TempDir() + "/e2e_" + scenario + "_" + std::to_string(seed) + ".csv";
-  const std::string cmd = std::string(MAGSTRIDE_SIM_EXE) + " --quiet --scenario " + scenario +
-                          " --seed " + std::to_string(seed) + " -o " + out;
-  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const std::string out = testing::simulate(scenario, seed);
   rec::Recording r;
   std::string err;
   EXPECT_TRUE(rec::load_recording(out, r, err)) << err;

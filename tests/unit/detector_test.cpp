@@ -8,18 +8,13 @@
 #include "common/nav/stance_segmenter.h"
 #include "common/nav/zero_velocity_detector.h"
 #include "host/recording/recording.h"
+#include "tests/support/simulate.h"
 #include "tools/eval/evaluation.h"
 
 namespace magstride {
 namespace {
 
-std::string simulate(const std::string& scenario, int seed, const std::string& extra = "") {
-  const std::string out = ::testing::TempDir() + "/det_" + scenario + "_" + std::to_string(seed) + ".csv";
-  const std::string cmd = std::string(MAGSTRIDE_SIM_EXE) + " --quiet --scenario " + scenario +
-                          " --seed " + std::to_string(seed) + " " + extra + " -o " + out;
-  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
-  return out;
-}
+using magstride::testing::simulate;
 
 TEST(ZeroVelocityDetector, StillSignalIsStillAndMotionIsNot) {
   for (auto kind : {DetectorKind::kShoe, DetectorKind::kAred, DetectorKind::kAmvd}) {
