@@ -25,7 +25,7 @@ magstride_test(sim_tests
   unit/sim_consistency_test.cpp
   unit/scenario_test.cpp)
 magstride_test(recording_tests unit/recording_test.cpp)
-magstride_test(accuracy_tests integration/accuracy_test.cpp)
+magstride_test(accuracy_tests integration/accuracy_test.cpp integration/golden_replay_test.cpp)
 
 # The embedded rules, proved by the build: the Cortex-M7 objects of common/
 # reference no heap, exception or RTTI symbols.
