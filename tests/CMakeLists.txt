@@ -20,7 +20,8 @@ magstride_test(nav_unit_tests
   unit/strapdown_test.cpp
   unit/detector_test.cpp
   unit/filter_test.cpp
-  unit/field_test.cpp)
+  unit/field_test.cpp
+  unit/relpose_test.cpp)
 magstride_test(sim_tests
   unit/sim_consistency_test.cpp
   unit/scenario_test.cpp)

@@ -1,0 +1,198 @@
+#include "common/relpose/relpose_fit.h"
+
+#include <cmath>
+
+namespace magstride {
+
+template <typename T>
+void SegmentBuffer<T>::push(const RelPoseSample<T>& s) {
+  // Keep every stride_-th sample; when full, thin to every other and double
+  // the stride (bounded memory, whole segment covered).
+  if (phase_++ % stride_ != 0) return;
+  if (count_ == kCapacity) {
+    for (int i = 0; i < kCapacity / 2; ++i) samples_[i] = samples_[2 * i];
+    count_ = kCapacity / 2;
+    stride_ *= 2;
+    phase_ = 1;
+  }
+  samples_[count_++] = s;
+}
+
+template <typename T>
+bool RelPoseFit<T>::predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
+                            const Mat3<T>& C_c, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const {
+  const Vec3<T> p = pivot + C_c * (s.magnet_pos_n_m - pivot) + T_c;
+  const Mat3<T> Q = C_c * s.C_nav_from_magnet;
+  const Vec3<T> u = s.sensor_pos_n_m - p;
+  const FieldSample<T> f = magnet_.evaluate(Q.transpose() * u);
+  if (!f.valid) return false;
+  const Vec3<T> QB = Q * f.field_uT;
+  const Mat3<T> Rst = s.C_nav_from_sensor.transpose();
+  b_uT = Rst * QB;
+  if (J) {
+    const Mat3<T> A = Rst * Q * f.d_field_d_pos * Q.transpose();
+    const Vec3<T> q = s.sensor_pos_n_m - pivot - T_c;
+    J->template block<3, 3>(0, 0) = -A;
+    J->template block<3, 3>(0, 3) = -Rst * skew(QB) + A * skew(q);
+  }
+  return true;
+}
+
+template <typename T>
+RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
+  using Mat6 = Eigen::Matrix<T, 6, 6>;
+  using Vec6 = Eigen::Matrix<T, 6, 1>;
+  RelPoseFitResult<T> out;
+  const int n = seg.size();
+  if (n < config_.min_samples) return out;
+  out.pivot_n_m = seg[0].magnet_pos_n_m;
+  const Vec3<T> pivot = out.pivot_n_m;
+
+  // Sample selection at the uncorrected pose: saturated readings out, and the
+  // magnet must be seen: its predicted field must vary across the segment by
+  // more than min_signal (a constant field is eaten by the ambient term).
+  bool use[SegmentBuffer<T>::kCapacity];
+  T weight[SegmentBuffer<T>::kCapacity];
+  Vec3<T> b_lo = Vec3<T>::Constant(T(1e30)), b_hi = Vec3<T>::Constant(T(-1e30));
+  int used = 0;
+  for (int i = 0; i < n; ++i) {
+    Vec3<T> b;
+    use[i] = seg[i].field_uT.allFinite() &&
+             seg[i].field_uT.cwiseAbs().maxCoeff() < config_.saturation_uT &&
+             predict(seg[i], pivot, Vec3<T>::Zero(), Mat3<T>::Identity(), b, nullptr);
+    weight[i] = T(1);
+    if (use[i]) {
+      b_lo = b_lo.cwiseMin(b);
+      b_hi = b_hi.cwiseMax(b);
+      ++used;
+    }
+  }
+  out.used_samples = used;
+  if (used < config_.min_samples || (b_hi - b_lo).maxCoeff() < config_.min_signal_uT) return out;
+
+  const T inv_var = T(1) / (config_.noise_uT * config_.noise_uT);
+  const T prior_w = T(1) / (config_.prior_rot_rad * config_.prior_rot_rad);
+
+  Vec3<T> T_c = Vec3<T>::Zero();
+  Mat3<T> C_c = Mat3<T>::Identity();
+  Vec3<T> rot = Vec3<T>::Zero();  // accumulated for the prior (small angles)
+
+  // One pass: centred normal equations, weighted cost, ambient estimate.
+  struct Normal {
+    Mat6 H;
+    Vec6 g;
+    T cost;
+    Vec3<T> ambient;
+    bool ok;
+  };
+  auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc, const Vec3<T>& rv, bool update_weights) {
+    Normal N;
+    Mat6 JtJ = Mat6::Zero();
+    Vec6 Jtr = Vec6::Zero();
+    Eigen::Matrix<T, 3, 6> Jsum = Eigen::Matrix<T, 3, 6>::Zero();
+    Vec3<T> rsum = Vec3<T>::Zero();
+    T wsum = T(0), rr = T(0);
+    Vec3<T> res[SegmentBuffer<T>::kCapacity];
+    N.ok = true;
+    for (int i = 0; i < n; ++i) {
+      if (!use[i]) continue;
+      Vec3<T> b;
+      Eigen::Matrix<T, 3, 6> J;
+      if (!predict(seg[i], pivot, Tc, Cc, b, &J)) {
+        N.ok = false;
+        return N;
+      }
+      const Vec3<T> r = seg[i].field_uT - b;
+      res[i] = r;
+      const T w = weight[i];
+      JtJ.noalias() += w * J.transpose().lazyProduct(J);
+      Jtr.noalias() += w * J.transpose().lazyProduct(r);
+      Jsum += w * J;
+      rsum += w * r;
+      rr += w * r.squaredNorm();
+      wsum += w;
+    }
+    const Eigen::Matrix<T, 3, 6> Jm = Jsum / wsum;
+    const Vec3<T> rm = rsum / wsum;
+    N.H = inv_var * (JtJ - wsum * Jm.transpose().lazyProduct(Jm));
+    N.g = inv_var * (Jtr - wsum * Jm.transpose().lazyProduct(rm));
+    N.cost = inv_var * (rr - wsum * rm.squaredNorm()) + prior_w * rv.squaredNorm();
+    N.ambient = rm;
+    if (update_weights) {
+      const T k = config_.huber_k;
+      for (int i = 0; i < n; ++i) {
+        if (!use[i]) continue;
+        const T e = (res[i] - rm).norm() / config_.noise_uT;
+        weight[i] = e <= k ? T(1) : k / e;
+      }
+    }
+    for (int j = 3; j < 6; ++j) N.H(j, j) += prior_w;
+    N.g.template tail<3>() -= prior_w * rv;
+    return N;
+  };
+
+  Normal N = accumulate(T_c, C_c, rot, true);
+  if (!N.ok) return out;
+  T lambda = config_.lambda0;
+  T last_step = T(0);
+  for (int it = 0; it < config_.iterations; ++it) {
+    out.iterations = it + 1;
+    Mat6 A = N.H;
+    for (int j = 0; j < 6; ++j) A(j, j) += lambda * N.H(j, j);
+    const Eigen::LLT<Mat6> llt(A);
+    if (llt.info() != Eigen::Success) {
+      out.status = FitStatus::kIllConditioned;
+      return out;
+    }
+    const Vec6 dx = llt.solve(N.g);
+    const Vec3<T> T_try = T_c + dx.template head<3>();
+    const Mat3<T> C_try = quat_from_rotvec(Vec3<T>(dx.template tail<3>())).toRotationMatrix() * C_c;
+    const Vec3<T> rot_try = rot + dx.template tail<3>();
+    const Normal Nt = accumulate(T_try, C_try, rot_try, false);
+    if (Nt.ok && Nt.cost < N.cost) {
+      T_c = T_try;
+      C_c = C_try;
+      rot = rot_try;
+      N = accumulate(T_c, C_c, rot, true);  // relinearise, refresh robust weights
+      lambda *= T(0.1);
+      last_step = dx.norm();
+    } else {
+      lambda *= T(10);
+      last_step = T(0);
+    }
+  }
+
+  out.T_c_m = T_c;
+  const Eigen::AngleAxis<T> aa(C_c);
+  out.rot_c_rad = aa.angle() * aa.axis();
+  out.ambient_sensor_uT = N.ambient;
+  T wsum = T(0);
+  for (int i = 0; i < n; ++i) wsum += use[i] ? weight[i] : T(0);
+  out.rms_uT = std::sqrt(std::fmax(T(0), N.cost - prior_w * rot.squaredNorm()) / (T(3) * wsum)) * config_.noise_uT;
+  const Eigen::LLT<Mat6> llt(N.H);
+  if (llt.info() != Eigen::Success) {
+    out.status = FitStatus::kIllConditioned;
+    return out;
+  }
+  // Column by column: a matrix right side takes Eigen's blocked triangular
+  // solve, whose heap fallback the target forbids.
+  for (int j = 0; j < 6; ++j) out.covariance.col(j) = llt.solve(Vec6::Unit(j));
+  const T pos_sigma = std::sqrt(out.covariance.template block<3, 3>(0, 0).diagonal().maxCoeff());
+  if (!(pos_sigma <= config_.max_pos_sigma_m)) {
+    out.status = FitStatus::kIllConditioned;
+  } else if (out.rms_uT > config_.max_rms_uT) {
+    out.status = FitStatus::kLargeResidual;
+  } else if (last_step > T(1e-3)) {
+    out.status = FitStatus::kNotConverged;
+  } else {
+    out.status = FitStatus::kOk;
+  }
+  return out;
+}
+
+template class SegmentBuffer<float>;
+template class SegmentBuffer<double>;
+template class RelPoseFit<float>;
+template class RelPoseFit<double>;
+
+}  // namespace magstride

@@ -1,0 +1,132 @@
+// The T_c / C_c fit (../shared/seed/METHOD.md, variant A, field matching),
+// fixed size and fixed iteration count, no allocation.
+//
+// Segment: the magnetometer boot's stance, while the magnet boot swings past.
+// For each magnetometer sample i of the segment the buffer holds the sensor's
+// position s_i and attitude R_s,i (navigation frame, from the magnetometer
+// foot's track), the magnet's position p_i and attitude R_m,i (from the magnet
+// foot's track, lever arm and mounting applied) and the reading y_i (sensor
+// axes, uT).
+//
+// Correction (decided here, the document leaves it open): C_c rotates the
+// magnet's segment about its first position p_0, then T_c translates it:
+//   p_i' = p_0 + C_c (p_i - p_0) + T_c,   R_m,i' = C_c R_m,i.
+// Prediction: b_i = R_s,i' R_m,i' B(R_m,i'' (s_i - p_i')) with B the magnet
+// model in its own frame.
+//
+// Ambient field and offset: while the magnetometer foot is still, the Earth
+// field, indoor anomalies and the sensor's hard iron add one constant vector c
+// in sensor axes. It is not estimated as a parameter but eliminated (variable
+// projection): the optimal c is the weighted mean of y_i - b_i, so residuals
+// and Jacobian rows are centred on their weighted means. The normal equations
+// stay 6x6 and c comes out as a by-product.
+//
+// Jacobians (left increments C_c <- exp([dth x]) C_c, T_c <- T_c + dT), with
+// Q = R_m,i', J = dB/dv at v = Q' u, u = s_i - p_i', q = s_i - p_0 - T_c:
+//   db/dT   = -R_s' Q J Q'
+//   db/dth  = -R_s' [(Q B) x] + R_s' Q J Q' [q x]
+// Derivation in docs/relpose-fit.md; tests/unit/relpose_test.cpp checks both
+// against central differences.
+//
+// Observability: a single dipole leaves the rotation about its own axis
+// unobservable, so a weak prior on the rotation (sigma prior_rot_rad) keeps
+// the normal matrix regular; the covariance reports what the data did not
+// determine, and the fit is rejected when the position is not determined.
+#pragma once
+
+#include <cstdint>
+
+#include "common/eigen.h"
+#include "common/field/dipole_field.h"
+
+namespace magstride {
+
+template <typename T>
+struct RelPoseSample {
+  Vec3<T> sensor_pos_n_m = Vec3<T>::Zero();
+  Mat3<T> C_nav_from_sensor = Mat3<T>::Identity();
+  Vec3<T> magnet_pos_n_m = Vec3<T>::Zero();
+  Mat3<T> C_nav_from_magnet = Mat3<T>::Identity();
+  Vec3<T> field_uT = Vec3<T>::Zero();
+};
+
+// Fixed-capacity segment. When a segment is longer than kCapacity magnetometer
+// samples (a stop: both feet still for seconds), every second sample is
+// dropped and the stride doubles, so the buffer always spans the whole
+// segment at a coarser rate; no sample is ever written out of bounds.
+template <typename T>
+class SegmentBuffer {
+ public:
+  static constexpr int kCapacity = 192;  // ~1.2 s at 155 Hz before thinning
+  void clear() { count_ = 0; stride_ = 1; phase_ = 0; }
+  void push(const RelPoseSample<T>& s);
+  int size() const { return count_; }
+  int stride() const { return stride_; }
+  const RelPoseSample<T>& operator[](int i) const { return samples_[i]; }
+
+ private:
+  RelPoseSample<T> samples_[kCapacity];
+  int count_ = 0, stride_ = 1, phase_ = 0;
+};
+
+enum class FitStatus : uint8_t {
+  kOk = 0,
+  kTooFewSamples = 1,    // after rejecting weak and saturated samples
+  kIllConditioned = 2,   // position not determined by the data
+  kNotConverged = 3,     // cost still falling fast at the last iteration
+  kLargeResidual = 4,    // model does not explain the readings (anomaly, wrong pairing)
+};
+
+template <typename T>
+struct RelPoseFitConfig {
+  int iterations = 6;            // Gauss-Newton/LM steps (docs/relpose-fit.md: why 6)
+  T lambda0 = T(1e-3);           // initial LM damping (relative to the diagonal)
+  T min_signal_uT = T(2.0);      // magnet field variation below this: not seen
+  T saturation_uT = T(1550.0);   // |reading| per axis at or above: saturated
+  T noise_uT = T(0.5);           // per axis: sensor noise plus model error
+  T huber_k = T(3.0);            // robust loss threshold, in noise units
+  T prior_rot_rad = T(0.05);     // weak prior on each rotation component
+  T max_pos_sigma_m = T(0.05);   // reject when the position is less determined
+  T max_rms_uT = T(20.0);        // reject when the fit leaves this much
+  int min_samples = 12;
+};
+
+template <typename T>
+struct RelPoseFitResult {
+  FitStatus status = FitStatus::kTooFewSamples;
+  Vec3<T> T_c_m = Vec3<T>::Zero();
+  Vec3<T> rot_c_rad = Vec3<T>::Zero();  // C_c = exp([rot x])
+  Eigen::Matrix<T, 6, 6> covariance = Eigen::Matrix<T, 6, 6>::Zero();  // [T_c; rot]
+  Vec3<T> ambient_sensor_uT = Vec3<T>::Zero();  // eliminated constant c
+  T rms_uT = T(0);
+  int used_samples = 0;
+  int iterations = 0;
+  Vec3<T> pivot_n_m = Vec3<T>::Zero();  // p_0
+};
+
+template <typename T>
+class RelPoseFit {
+ public:
+  RelPoseFit(const RelPoseFitConfig<T>& config, const DipoleField<T>& magnet)
+      : config_(config), magnet_(magnet) {}
+
+  RelPoseFitResult<T> fit(const SegmentBuffer<T>& segment) const;
+
+  // Prediction and its Jacobian for one sample at a given correction (public
+  // for the derivative tests and the host-side Ceres cross-check).
+  bool predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
+               const Mat3<T>& C_c, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const;
+
+  const RelPoseFitConfig<T>& config() const { return config_; }
+
+ private:
+  RelPoseFitConfig<T> config_;
+  DipoleField<T> magnet_;
+};
+
+extern template class SegmentBuffer<float>;
+extern template class SegmentBuffer<double>;
+extern template class RelPoseFit<float>;
+extern template class RelPoseFit<double>;
+
+}  // namespace magstride
