@@ -8,6 +8,7 @@ add_library(magstride_common STATIC
   pipeline/nav_pipeline.cpp
   field/dipole_field.cpp
   relpose/relpose_fit.cpp
+  relpose/relpose_corrector.cpp
 )
 target_include_directories(magstride_common PUBLIC ${PROJECT_SOURCE_DIR})
 # Eigen as a system header: warnings stay about our code.

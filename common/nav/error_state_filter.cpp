@@ -96,6 +96,39 @@ T ErrorStateFilter<T>::update_block(NavState<T>& state, int block, const Vec3<T>
 }
 
 template <typename T>
+bool ErrorStateFilter<T>::update_pose(NavState<T>& state, const Eigen::Matrix<T, 6, 1>& innovation,
+                                      const Eigen::Matrix<T, 6, 6>& R, T gate, T* nis) {
+  using Mat6 = Eigen::Matrix<T, 6, 6>;
+  using Vec6 = Eigen::Matrix<T, 6, 1>;
+  // H selects rows kPos..kPos+2 and kAtt..kAtt+2.
+  Eigen::Matrix<T, 6, kN> Pb;
+  Pb.template topRows<3>() = P_.template middleRows<3>(kPos);
+  Pb.template bottomRows<3>() = P_.template middleRows<3>(kAtt);
+  Mat6 S;
+  S.template leftCols<3>() = Pb.template middleCols<3>(kPos);
+  S.template rightCols<3>() = Pb.template middleCols<3>(kAtt);
+  S += R;
+  const Eigen::LLT<Mat6> llt(S);
+  if (llt.info() != Eigen::Success) return false;
+  const Vec6 Sinv_y = llt.solve(innovation);
+  const T d2 = innovation.dot(Sinv_y);
+  if (nis) *nis = d2;
+  if (!(d2 <= gate)) return false;
+  // K = P H' S^-1, column by column (a matrix right side would take Eigen's
+  // blocked solve and its heap fallback).
+  Eigen::Matrix<T, kN, 6> K;
+  for (int i = 0; i < kN; ++i) K.row(i) = llt.solve(Vec6(Pb.col(i))).transpose();
+  const ErrVec dx = K.lazyProduct(innovation);
+  const Cov KPb = K.lazyProduct(Pb);
+  const Eigen::Matrix<T, kN, 6> KS = K.lazyProduct(S);
+  P_ -= KPb + KPb.transpose();
+  P_ += KS.lazyProduct(K.transpose());
+  P_ = T(0.5) * (P_ + P_.transpose()).eval();
+  inject(state, dx);
+  return true;
+}
+
+template <typename T>
 T ErrorStateFilter<T>::update_zero_velocity(NavState<T>& state) {
   return update_block(state, kVel, -state.vel_n_mps, noise_.zupt_sigma_mps);
 }

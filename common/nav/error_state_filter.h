@@ -78,6 +78,13 @@ class ErrorStateFilter {
   Cov& covariance() { return P_; }
   const FilterNoise<T>& noise() const { return noise_; }
 
+  // A measurement of the position and attitude errors together (the magnet
+  // fit's pose correction): innovation [dp; phi] with full 6x6 covariance R.
+  // Gated: returns false and changes nothing when the normalised innovation
+  // exceeds `gate` (chi-square, 6 dof). `nis` receives the value either way.
+  bool update_pose(NavState<T>& state, const Eigen::Matrix<T, 6, 1>& innovation,
+                   const Eigen::Matrix<T, 6, 6>& R, T gate, T* nis);
+
   // Adds the error estimate to the nominal state (the error is then zero).
   static void inject(NavState<T>& state, const ErrVec& dx);
 

@@ -9,6 +9,7 @@
 #include <cstdint>
 
 #include "common/nav/foot_navigator.h"
+#include "common/relpose/relpose_corrector.h"
 
 namespace magstride {
 
@@ -18,6 +19,7 @@ template <typename T>
 struct PipelineConfig {
   FootNavConfig<T> foot[kFootCount];
   bool foot_present[kFootCount] = {true, true};
+  RelPoseConfig<T> relpose;  // the magnet correction (classical: off)
 };
 
 template <typename T>
@@ -27,12 +29,17 @@ struct PipelineInput {
   // -1: the detector decides; 0/1: externally given still flag for the sample
   // each foot's output is about (see FootNavigator::step).
   int8_t still_override[kFootCount] = {-1, -1};
+  // The magnetometer (right boot), sensor axes; only when mag_valid.
+  Vec3<T> mag_uT = Vec3<T>::Zero();
+  bool mag_valid = false;
 };
 
 template <typename T>
 struct PipelineOutput {
   int64_t time_us = 0;
   FootOutput<T> foot[kFootCount];
+  bool fit_ran = false;  // a T_c/C_c fit ran at this step (result in `fit`)
+  RelPoseFitResult<T> fit;
 };
 
 template <typename T>
@@ -45,10 +52,16 @@ class NavPipeline {
   const FootNavigator<T>& foot(int i) const { return feet_[i]; }
   FootNavigator<T>& mutable_foot(int i) { return feet_[i]; }
   bool present(int i) const { return config_.foot_present[i]; }
+  const RelPoseCorrector<T>& corrector() const { return corrector_; }
 
  private:
   PipelineConfig<T> config_;
   FootNavigator<T> feet_[kFootCount];
+  RelPoseCorrector<T> corrector_;
+  // Magnetometer readings delayed like the feet's outputs (detector look-ahead).
+  Vec3<T> mag_fifo_[ZeroVelocityDetector<T>::kMaxWindow];
+  bool mag_valid_fifo_[ZeroVelocityDetector<T>::kMaxWindow] = {};
+  int mag_head_ = 0;
 };
 
 extern template class NavPipeline<float>;

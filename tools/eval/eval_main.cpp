@@ -22,6 +22,8 @@ error against its truth columns.
   --threshold X       detector threshold (default depends on the detector)
   --window N          detector window in samples (default ~12.5 ms)
   --precision P       float (default, as on the MCU) or double (the oracle)
+  --mode M            classical (default), patent or fused: the magnet
+                      correction (two-foot recordings with magnetometer)
   --latitude-deg DEG  for gravity and Earth rate (default 52.23)
   --zv-labels F:COL   take the still decision from column COL of CSV F (one row
                       per recording row, e.g. PyShoe's *_zv.csv) instead of the
@@ -80,6 +82,12 @@ int main(int argc, char** argv) {
       const double w = number(next());
       if (w < 1 || w > 32 || w != std::floor(w)) die("--window must be an integer in [1, 32]");
       opt.window = int(w);
+    } else if (a == "--mode") {
+      const std::string md = next();
+      if (md == "classical") opt.mode = CorrectionMode::kClassical;
+      else if (md == "patent") opt.mode = CorrectionMode::kPatent;
+      else if (md == "fused") opt.mode = CorrectionMode::kFused;
+      else die("--mode is classical, patent or fused");
     } else if (a == "--precision") {
       const std::string p = next();
       if (p == "float") opt.use_double = false;

@@ -61,6 +61,16 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     b.zero_rate_update = a.zero_rate_update;
     b.detector_centered = a.detector_centered;
   }
+  {
+    const auto& a = cfg_d.relpose;
+    auto& b = cfg.relpose;
+    b.mode = a.mode;
+    b.magnet_pos_left_body_m = a.magnet_pos_left_body_m.template cast<T>();
+    b.C_left_body_from_magnet = a.C_left_body_from_magnet.template cast<T>();
+    b.magnetometer_pos_right_body_m = a.magnetometer_pos_right_body_m.template cast<T>();
+    b.magnet_moment_Am2 = T(a.magnet_moment_Am2);
+    b.initial_offset_m = a.initial_offset_m.template cast<T>();
+  }
   NavPipeline<T> nav(cfg);
   const size_t n = rec.rows;
   for (int f = 0; f < kFootCount; ++f) {
@@ -92,6 +102,8 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     }
     if (!usable) continue;  // counted by the reader
     const bool repeat = k > 0 && rec.time_us[k] <= rec.time_us[k - 1];
+    in.mag_valid = rec.feet[1].has_mag && rec.feet[1].mag_uT[k].allFinite();
+    if (in.mag_valid) in.mag_uT = rec.feet[1].mag_uT[k].template cast<T>();
     for (int f = 0; f < kFootCount; ++f) {
       if (!cfg.foot_present[f]) continue;
       if (!repeat) pushed[f].push_back(k);
@@ -115,8 +127,10 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
       tr.still[idx] = fo.still ? 1 : 0;
       filled[f][idx] = 1;
       if (fo.aligned && tr.align_index < 0) tr.align_index = long(idx);
+      if (f == kRightFoot && out.merge_index < 0 && nav.corrector().merged()) out.merge_index = long(idx);
     }
   }
+  out.fits = nav.corrector().counters();
   for (int f = 0; f < kFootCount; ++f) {
     if (!cfg.foot_present[f]) continue;
     auto& tr = out.feet[f];
@@ -300,7 +314,26 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
       }
     }
   }
+  cfg.relpose.mode = opt.mode;
   return cfg;
+}
+
+bool relpose_geometry_from_sidecar(const nlohmann::json& sc, RelPoseConfig<double>& cfg, std::string& error) {
+  auto vec = [](const nlohmann::json& j) { return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>()); };
+  try {
+    const auto& mg = sc.at("magnet");
+    const auto& mm = sc.at("magnetometer");
+    cfg.magnet_pos_left_body_m = vec(mg.at("position_in_imu_body_m"));
+    const Eigen::Vector3d axis = vec(mg.at("axis_in_imu_body")).normalized();
+    cfg.C_left_body_from_magnet = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), axis).toRotationMatrix();
+    cfg.magnet_moment_Am2 = mg.at("moment_Am2").get<double>();
+    cfg.magnetometer_pos_right_body_m = vec(mm.at("position_in_imu_body_m"));
+  } catch (const nlohmann::json::exception& e) {
+    error = std::string("sidecar lacks the magnet geometry (magnet.position_in_imu_body_m, axis_in_imu_body, "
+                        "moment_Am2, magnetometer.position_in_imu_body_m): ") + e.what();
+    return false;
+  }
+  return true;
 }
 
 bool read_zv_labels(const std::string& path, const std::string& column, std::vector<uint8_t>& out,
@@ -332,6 +365,16 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
   out.rate_hz = 1.0 / dt;
   PipelineConfig<double> cfg = default_config(opt, out.rate_hz);
   for (int f = 0; f < kFootCount; ++f) cfg.foot_present[f] = rec.feet[f].present;
+  if (opt.mode != CorrectionMode::kClassical) {
+    if (!rec.two_feet || !rec.feet[1].has_mag) {
+      error = rec.path + ": the magnet correction needs both feet and the magnetometer (a two-foot recording)";
+      return false;
+    }
+    if (!rec.has_sidecar || !relpose_geometry_from_sidecar(rec.sidecar, cfg.relpose, error)) {
+      if (error.empty()) error = rec.path + ": no sidecar with the magnet geometry";
+      return false;
+    }
+  }
   if (opt.use_double) {
     run_navigation<double>(rec, cfg, opt.zv_labels, out);
   } else {
@@ -346,7 +389,14 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
   m["rate_hz"] = out.rate_hz;
   m["precision"] = opt.use_double ? "double" : "float";
   m["detector"] = opt.detector == DetectorKind::kShoe ? "shoe" : opt.detector == DetectorKind::kAred ? "ared" : "amvd";
-  m["mode"] = "classical";
+  m["mode"] = opt.mode == CorrectionMode::kClassical ? "classical"
+              : opt.mode == CorrectionMode::kPatent  ? "patent" : "fused";
+  if (opt.mode != CorrectionMode::kClassical)
+    m["fits"] = {{"ran", out.fits.fits}, {"applied", out.fits.applied},
+                 {"rejected_by_fit", out.fits.rejected_fit}, {"rejected_by_gate", out.fits.rejected_gate},
+                 {"status", {{"ok", out.fits.by_status[0]}, {"too_few_samples", out.fits.by_status[1]},
+                             {"ill_conditioned", out.fits.by_status[2]}, {"not_converged", out.fits.by_status[3]},
+                             {"large_residual", out.fits.by_status[4]}}}};
   m["counts"] = {{"nan_imu_rows", rec.nan_imu_rows}, {"repeated_rows", rec.repeated_rows},
                  {"zero_dt_rows", rec.zero_dt_rows}, {"negative_dt_rows", rec.negative_dt_rows}};
 
@@ -403,6 +453,19 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
       }
       const Eigen::Matrix3d Rz = Eigen::AngleAxisd(rot, Vector3d::UnitZ()).toRotationMatrix();
       for (size_t k = 0; k < tr.pos_nav_m.size(); ++k) tr.pos_world_m[k] = origin + Rz * tr.pos_nav_m[k];
+      if (f == kLeftFoot && out.merge_index >= 0 && fd.has_truth_att && rec.feet[1].has_truth_att) {
+        // Shared frame (corrected modes): from the merge on, the left foot's
+        // navigation frame is the right foot's, anchored at the right foot's
+        // truth pose at its alignment: the donning-pose assumption is scored.
+        const size_t ar = size_t(out.feet[1].align_index);
+        const Vector3d origin_r = rec.feet[1].gt_pos_m[ar];
+        const Eigen::Matrix3d Rr =
+            Eigen::AngleAxisd(heading_of_body_x(rec.feet[1].gt_q_world_from_body[ar]), Vector3d::UnitZ()).toRotationMatrix();
+        for (size_t k = size_t(out.merge_index); k < tr.pos_nav_m.size(); ++k)
+          tr.pos_world_m[k] = origin_r + Rr * tr.pos_nav_m[k];
+        rot = heading_of_body_x(rec.feet[1].gt_q_world_from_body[ar]);
+        tr.alignment = "shared frame: the right foot's truth pose at its alignment";
+      }
       distance = truth_distance(fd, a);
       const ErrorStats s = error_stats(tr.pos_world_m, fd.gt_pos_m, a);
       fj.update(stats_json(s, distance));
@@ -481,6 +544,21 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
       m.update(stats_json(error_stats(body_est, body_truth, body_from), distance));
     } else {
       m.update(stats_json(ErrorStats(), distance));
+    }
+    if (body_truth_ok) {
+      // Relative pose of the feet (left minus right): what the magnet
+      // correction measures; scored at the end and as a mean over the walk.
+      double acc = 0.0;
+      size_t cnt = 0;
+      for (size_t k = body_from; k < n; ++k) {
+        const Vector3d e = (L.pos_world_m[k] - R.pos_world_m[k]) - (rec.feet[0].gt_pos_m[k] - rec.feet[1].gt_pos_m[k]);
+        acc += e.norm();
+        ++cnt;
+      }
+      const Vector3d e_end = (L.pos_world_m.back() - R.pos_world_m.back()) -
+                             (rec.feet[0].gt_pos_m.back() - rec.feet[1].gt_pos_m.back());
+      m["relative_end_error_m"] = e_end.norm();
+      m["relative_mean_error_m"] = cnt ? acc / double(cnt) : NAN;
     }
     const Vector3d lc = body_est.back() - body_est[body_from];
     m["loop_closure_error_m"] = loop ? num_or_null(lc.head<2>().norm()) : json(nullptr);

@@ -17,6 +17,7 @@ namespace magstride::eval {
 struct EvalOptions {
   DetectorKind detector = DetectorKind::kShoe;
   bool use_double = false;  // run the double instantiation (the oracle)
+  CorrectionMode mode = CorrectionMode::kClassical;  // the magnet correction
   double latitude_deg = 52.23;
   double threshold = -1.0;  // <0: the detector's default
   int window = 0;           // 0: default for the rate
@@ -37,6 +38,10 @@ const std::vector<std::string>& param_names();
 
 // Default configuration for a sample rate (window scaled to ~12 ms).
 PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz);
+// The magnet geometry (lever arms, axis, moment) from a simulator sidecar;
+// false with `error` when the sidecar lacks it.
+bool relpose_geometry_from_sidecar(const nlohmann::json& sidecar, RelPoseConfig<double>& cfg,
+                                   std::string& error);
 
 struct FootTrack {
   bool present = false;
@@ -52,6 +57,8 @@ struct FootTrack {
 };
 
 struct EvalResult {
+  long merge_index = -1;   // corrected modes: when the feet began sharing a frame
+  RelPoseCounters fits;
   nlohmann::json metrics;  // the --json object
   FootTrack feet[2];
   double rate_hz = 0.0;

@@ -1,0 +1,115 @@
+#include "common/relpose/relpose_corrector.h"
+
+#include <cmath>
+
+namespace magstride {
+
+template <typename T>
+RelPoseCorrector<T>::RelPoseCorrector(const RelPoseConfig<T>& config)
+    : config_(config),
+      fit_(config.fit, DipoleField<T>(Vec3<T>(T(0), T(0), config.magnet_moment_Am2), Vec3<T>::Zero())) {}
+
+template <typename T>
+void RelPoseCorrector<T>::merge_frames(FootNavigator<T>& left, const FootNavigator<T>& right) {
+  NavState<T>& L = left.mutable_state();
+  const NavState<T>& R = right.state();
+  const Mat3<T> CR = R.q_nav_from_body.toRotationMatrix();
+  const T yaw_R = std::atan2(CR(1, 0), CR(0, 0));
+  const Mat3<T> CL = L.q_nav_from_body.toRotationMatrix();
+  const T yaw_L = std::atan2(CL(1, 0), CL(0, 0));
+  // Rotate the left frame so its heading equals the right's (parallel feet),
+  // then place it at the donning offset.
+  const Quat<T> dq(Eigen::AngleAxis<T>(yaw_R - yaw_L, Vec3<T>::UnitZ()));
+  const Quat<T> qyaw(Eigen::AngleAxis<T>(yaw_R, Vec3<T>::UnitZ()));
+  L.q_nav_from_body = (dq * L.q_nav_from_body).normalized();
+  L.vel_n_mps = dq * L.vel_n_mps;
+  L.pos_n_m = R.pos_n_m + qyaw * config_.initial_offset_m;
+  auto& P = left.mutable_filter().covariance();
+  using F = ErrorStateFilter<T>;
+  const T sp = config_.initial_pos_sigma_m, sy = config_.initial_yaw_sigma_rad;
+  P.template block<3, F::kN>(F::kPos, 0).setZero();
+  P.template block<F::kN, 3>(0, F::kPos).setZero();
+  for (int i = 0; i < 3; ++i) P(F::kPos + i, F::kPos + i) = sp * sp;
+  P.row(F::kAtt + 2).setZero();
+  P.col(F::kAtt + 2).setZero();
+  P(F::kAtt + 2, F::kAtt + 2) = sy * sy;
+  merged_ = true;
+}
+
+template <typename T>
+void RelPoseCorrector<T>::apply(FootNavigator<T>& left, const RelPoseFitResult<T>& r) {
+  NavState<T>& L = left.mutable_state();
+  const Mat3<T> C = quat_from_rotvec(r.rot_c_rad).toRotationMatrix();
+  if (config_.mode == CorrectionMode::kPatent) {
+    // Steps 3-4 as written reset the foot's rotation by all of C_c. Measured:
+    // applying C_c's tilt made the walk diverge (the fit's tilt, a few degrees
+    // uncertain, replaces a tilt that ZUPT and gravity know to a fraction of
+    // a degree, and the next swing integrates gravity through the error). So
+    // the position takes T_c and the rotation about the vertical, the
+    // attitude only that heading part of C_c (docs/relpose-fit.md).
+    const Vec3<T> yaw_only(T(0), T(0), r.rot_c_rad.z());
+    const Mat3<T> Cz = quat_from_rotvec(yaw_only).toRotationMatrix();
+    L.pos_n_m = r.pivot_n_m + Cz * (L.pos_n_m - r.pivot_n_m) + r.T_c_m;
+    L.vel_n_mps = Cz * L.vel_n_mps;
+    L.q_nav_from_body = (quat_from_rotvec(yaw_only) * L.q_nav_from_body).normalized();
+    ++counters_.applied;
+    return;
+  }
+  // Fused: the implied error of the left IMU's pose now, and its covariance
+  // through d(dp) = dT - [(p - pivot) x] dtheta.
+  Eigen::Matrix<T, 6, 1> z;
+  const Vec3<T> lever = L.pos_n_m - r.pivot_n_m;
+  z.template head<3>() = C * lever + r.T_c_m - lever;
+  z.template tail<3>() = r.rot_c_rad;
+  Eigen::Matrix<T, 6, 6> G = Eigen::Matrix<T, 6, 6>::Identity();
+  G.template block<3, 3>(0, 3) = -skew(lever);
+  const Eigen::Matrix<T, 6, 6> Rm = G * r.covariance * G.transpose();
+  T nis = T(0);
+  if (left.mutable_filter().update_pose(L, z, Rm, config_.gate_chi2, &nis)) {
+    ++counters_.applied;
+  } else {
+    ++counters_.rejected_gate;
+  }
+}
+
+template <typename T>
+bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
+                               const FootOutput<T>& oL, const FootOutput<T>& oR,
+                               const Vec3<T>& mag_uT, bool mag_valid, RelPoseFitResult<T>* result) {
+  if (config_.mode == CorrectionMode::kClassical || !oL.valid || !oR.valid) return false;
+  if (!merged_) {
+    if (oL.aligned && oR.aligned && oL.in_stance && oR.in_stance) merge_frames(left, right);
+    return false;
+  }
+  if (oR.event == StanceEvent::kStanceStart) segment_.clear();
+  if (oR.in_stance && mag_valid) {
+    RelPoseSample<T> s;
+    const NavState<T>& R = right.state();
+    const NavState<T>& L = left.state();
+    const Mat3<T> CR = R.q_nav_from_body.toRotationMatrix();
+    const Mat3<T> CL = L.q_nav_from_body.toRotationMatrix();
+    s.sensor_pos_n_m = R.pos_n_m + CR * config_.magnetometer_pos_right_body_m;
+    s.C_nav_from_sensor = CR;
+    s.magnet_pos_n_m = L.pos_n_m + CL * config_.magnet_pos_left_body_m;
+    s.C_nav_from_magnet = CL * config_.C_left_body_from_magnet;
+    s.field_uT = mag_uT;
+    segment_.push(s);
+  }
+  if (oR.event != StanceEvent::kStanceEnd) return false;
+  RelPoseFitResult<T> r = fit_.fit(segment_);
+  segment_.clear();
+  ++counters_.fits;
+  ++counters_.by_status[static_cast<int>(r.status) % 5];
+  if (r.status == FitStatus::kOk) {
+    apply(left, r);
+  } else {
+    ++counters_.rejected_fit;
+  }
+  if (result) *result = r;
+  return true;
+}
+
+template class RelPoseCorrector<float>;
+template class RelPoseCorrector<double>;
+
+}  // namespace magstride
