@@ -101,7 +101,14 @@ bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
   ++counters_.fits;
   ++counters_.by_status[static_cast<int>(r.status) % 5];
   if (r.status == FitStatus::kOk) {
-    apply(left, r);
+    const Vec3<T> lever = left.state().pos_n_m - r.pivot_n_m;
+    const Vec3<T> move =
+        quat_from_rotvec(r.rot_c_rad).toRotationMatrix() * lever + r.T_c_m - lever;
+    if (move.norm() > config_.max_correction_m || r.rot_c_rad.norm() > config_.max_correction_rad) {
+      ++counters_.rejected_size;
+    } else {
+      apply(left, r);
+    }
   } else {
     ++counters_.rejected_fit;
   }

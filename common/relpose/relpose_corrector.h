@@ -44,11 +44,15 @@ struct RelPoseConfig {
   T initial_pos_sigma_m = T(0.03);
   T initial_yaw_sigma_rad = T(0.06);
   T gate_chi2 = T(22.46);  // 6 dof, p = 0.999
+  // Corrections larger than the feet can drift apart in one step are not
+  // believed, whatever the fit's covariance says (both modes).
+  T max_correction_m = T(0.10);
+  T max_correction_rad = T(0.15);
   RelPoseFitConfig<T> fit;
 };
 
 struct RelPoseCounters {
-  uint32_t fits = 0, applied = 0, rejected_fit = 0, rejected_gate = 0;
+  uint32_t fits = 0, applied = 0, rejected_fit = 0, rejected_gate = 0, rejected_size = 0;
   uint32_t by_status[5] = {0, 0, 0, 0, 0};  // indexed by FitStatus
 };
 

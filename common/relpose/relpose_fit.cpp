@@ -53,6 +53,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
   // more than min_signal (a constant field is eaten by the ambient term).
   bool use[SegmentBuffer<T>::kCapacity];
   T weight[SegmentBuffer<T>::kCapacity];
+  T info[SegmentBuffer<T>::kCapacity];  // 1/sigma_i^2 relative to 1/noise^2
   Vec3<T> b_lo = Vec3<T>::Constant(T(1e30)), b_hi = Vec3<T>::Constant(T(-1e30));
   int used = 0;
   for (int i = 0; i < n; ++i) {
@@ -61,7 +62,10 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
              seg[i].field_uT.cwiseAbs().maxCoeff() < config_.saturation_uT &&
              predict(seg[i], pivot, Vec3<T>::Zero(), Mat3<T>::Identity(), b, nullptr);
     weight[i] = T(1);
+    info[i] = T(1);
     if (use[i]) {
+      const T rel = config_.model_rel_error * b.norm() / config_.noise_uT;
+      info[i] = T(1) / (T(1) + rel * rel);
       b_lo = b_lo.cwiseMin(b);
       b_hi = b_hi.cwiseMax(b);
       ++used;
@@ -104,7 +108,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
       }
       const Vec3<T> r = seg[i].field_uT - b;
       res[i] = r;
-      const T w = weight[i];
+      const T w = weight[i] * info[i];
       JtJ.noalias() += w * J.transpose().lazyProduct(J);
       Jtr.noalias() += w * J.transpose().lazyProduct(r);
       Jsum += w * J;
@@ -122,7 +126,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
       const T k = config_.huber_k;
       for (int i = 0; i < n; ++i) {
         if (!use[i]) continue;
-        const T e = (res[i] - rm).norm() / config_.noise_uT;
+        const T e = (res[i] - rm).norm() * std::sqrt(info[i]) / config_.noise_uT;
         weight[i] = e <= k ? T(1) : k / e;
       }
     }
@@ -167,8 +171,11 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
   out.rot_c_rad = aa.angle() * aa.axis();
   out.ambient_sensor_uT = N.ambient;
   T wsum = T(0);
-  for (int i = 0; i < n; ++i) wsum += use[i] ? weight[i] : T(0);
-  out.rms_uT = std::sqrt(std::fmax(T(0), N.cost - prior_w * rot.squaredNorm()) / (T(3) * wsum)) * config_.noise_uT;
+  for (int i = 0; i < n; ++i) wsum += use[i] ? weight[i] * info[i] : T(0);
+  // Weighted rms residual in units of each sample's sigma (1 when the model
+  // explains the readings to their noise), and in uT at the sensor's noise.
+  const T rms_norm = std::sqrt(std::fmax(T(0), N.cost - prior_w * rot.squaredNorm()) / (T(3) * wsum));
+  out.rms_uT = rms_norm * config_.noise_uT;
   const Eigen::LLT<Mat6> llt(N.H);
   if (llt.info() != Eigen::Success) {
     out.status = FitStatus::kIllConditioned;
@@ -180,7 +187,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
   const T pos_sigma = std::sqrt(out.covariance.template block<3, 3>(0, 0).diagonal().maxCoeff());
   if (!(pos_sigma <= config_.max_pos_sigma_m)) {
     out.status = FitStatus::kIllConditioned;
-  } else if (out.rms_uT > config_.max_rms_uT) {
+  } else if (rms_norm > config_.max_rms_norm) {
     out.status = FitStatus::kLargeResidual;
   } else if (last_step > T(1e-3)) {
     out.status = FitStatus::kNotConverged;

@@ -83,11 +83,12 @@ struct RelPoseFitConfig {
   T lambda0 = T(1e-3);           // initial LM damping (relative to the diagonal)
   T min_signal_uT = T(2.0);      // magnet field variation below this: not seen
   T saturation_uT = T(1550.0);   // |reading| per axis at or above: saturated
-  T noise_uT = T(0.5);           // per axis: sensor noise plus model error
+  T noise_uT = T(0.5);           // per axis: sensor noise
+  T model_rel_error = T(0.02);   // the point dipole's error relative to |B| (finite magnet up close)
   T huber_k = T(3.0);            // robust loss threshold, in noise units
   T prior_rot_rad = T(0.05);     // weak prior on each rotation component
   T max_pos_sigma_m = T(0.05);   // reject when the position is less determined
-  T max_rms_uT = T(20.0);        // reject when the fit leaves this much
+  T max_rms_norm = T(2.0);       // reject when the weighted rms residual exceeds this many sigmas
   int min_samples = 12;
 };
 

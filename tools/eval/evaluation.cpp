@@ -394,6 +394,7 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
   if (opt.mode != CorrectionMode::kClassical)
     m["fits"] = {{"ran", out.fits.fits}, {"applied", out.fits.applied},
                  {"rejected_by_fit", out.fits.rejected_fit}, {"rejected_by_gate", out.fits.rejected_gate},
+                 {"rejected_by_size", out.fits.rejected_size},
                  {"status", {{"ok", out.fits.by_status[0]}, {"too_few_samples", out.fits.by_status[1]},
                              {"ill_conditioned", out.fits.by_status[2]}, {"not_converged", out.fits.by_status[3]},
                              {"large_residual", out.fits.by_status[4]}}}};
