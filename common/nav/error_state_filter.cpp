@@ -66,6 +66,20 @@ void ErrorStateFilter<T>::inject(NavState<T>& state, const ErrVec& dx) {
 }
 
 template <typename T>
+template <int M>
+void ErrorStateFilter<T>::apply_gain(NavState<T>& state, const Eigen::Matrix<T, kN, M>& K,
+                                     const Eigen::Matrix<T, M, kN>& Pb, const Eigen::Matrix<T, M, M>& S,
+                                     const Eigen::Matrix<T, M, 1>& innovation) {
+  const ErrVec dx = K.lazyProduct(innovation);
+  const Cov KPb = K.lazyProduct(Pb);
+  const Eigen::Matrix<T, kN, M> KS = K.lazyProduct(S);
+  P_ -= KPb + KPb.transpose();
+  P_ += KS.lazyProduct(K.transpose());
+  P_ = T(0.5) * (P_ + P_.transpose()).eval();
+  inject(state, dx);
+}
+
+template <typename T>
 T ErrorStateFilter<T>::update_block(NavState<T>& state, int block, const Vec3<T>& innovation,
                                     T sigma) {
   // H selects three states, so H P H' and P H' are plain blocks of P.
@@ -78,20 +92,10 @@ T ErrorStateFilter<T>::update_block(NavState<T>& state, int block, const Vec3<T>
   const Mat3<T> S_inv = S.inverse();
   const Eigen::Matrix<T, kN, 3> PHt = P_.template block<kN, 3>(0, block);
   const Eigen::Matrix<T, kN, 3> K = PHt.lazyProduct(S_inv);
-  const ErrVec dx = K.lazyProduct(innovation);
-
-  // Joseph form, expanded for an H that selects a block (P_b = H P, 3x15):
-  //   (I - K H) P (I - K H)' + K R K' = P - K P_b - (K P_b)' + K S K'.
-  // Algebraically identical for any gain, at 15x15x3 instead of 2 x 15^3
-  // multiply-adds; symmetrised after. The hour-long float test guards PD.
+  // At 15x15x3 multiply-adds instead of the 2 x 15^3 of the product form; the
+  // hour-long float test guards positive definiteness.
   const Eigen::Matrix<T, 3, kN> Pb = PHt.transpose();
-  const Cov KPb = K.lazyProduct(Pb);
-  const Eigen::Matrix<T, kN, 3> KS = K.lazyProduct(S);
-  P_ -= KPb + KPb.transpose();
-  P_ += KS.lazyProduct(K.transpose());
-  P_ = T(0.5) * (P_ + P_.transpose()).eval();
-
-  inject(state, dx);
+  apply_gain<3>(state, K, Pb, S, innovation);
   return innovation.dot(S_inv * innovation);
 }
 
@@ -118,13 +122,7 @@ bool ErrorStateFilter<T>::update_pose(NavState<T>& state, const Eigen::Matrix<T,
   // blocked solve and its heap fallback).
   Eigen::Matrix<T, kN, 6> K;
   for (int i = 0; i < kN; ++i) K.row(i) = llt.solve(Vec6(Pb.col(i))).transpose();
-  const ErrVec dx = K.lazyProduct(innovation);
-  const Cov KPb = K.lazyProduct(Pb);
-  const Eigen::Matrix<T, kN, 6> KS = K.lazyProduct(S);
-  P_ -= KPb + KPb.transpose();
-  P_ += KS.lazyProduct(K.transpose());
-  P_ = T(0.5) * (P_ + P_.transpose()).eval();
-  inject(state, dx);
+  apply_gain<6>(state, K, Pb, S, innovation);
   return true;
 }
 

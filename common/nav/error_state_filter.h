@@ -24,6 +24,25 @@ namespace magstride {
 
 template <typename T>
 struct FilterNoise {
+  // The same parameters in another scalar type (float firmware, double oracle).
+  template <typename U>
+  FilterNoise<U> cast() const {
+    FilterNoise<U> o;
+    o.accel_noise_mps2_rthz = U(accel_noise_mps2_rthz);
+    o.gyro_noise_radps_rthz = U(gyro_noise_radps_rthz);
+    o.accel_bias_rw_mps3_rthz = U(accel_bias_rw_mps3_rthz);
+    o.gyro_bias_rw_radps2_rthz = U(gyro_bias_rw_radps2_rthz);
+    o.zupt_sigma_mps = U(zupt_sigma_mps);
+    o.zaru_sigma_radps = U(zaru_sigma_radps);
+    o.init_pos_sigma_m = U(init_pos_sigma_m);
+    o.init_vel_sigma_mps = U(init_vel_sigma_mps);
+    o.init_tilt_sigma_rad = U(init_tilt_sigma_rad);
+    o.init_yaw_sigma_rad = U(init_yaw_sigma_rad);
+    o.init_accel_bias_sigma_mps2 = U(init_accel_bias_sigma_mps2);
+    o.init_gyro_bias_sigma_radps = U(init_gyro_bias_sigma_radps);
+    return o;
+  }
+
   // Process noise as densities. Deliberately far above the ADIS16470's own
   // figures (VRW 6e-4 m/s^2/sqrt(Hz), ARW 1e-4 rad/s/sqrt(Hz)): it has to
   // cover what the model lacks (scale, misalignment, vibration, the foot never
@@ -91,6 +110,13 @@ class ErrorStateFilter {
  private:
   // Measurement of one 3-vector block of the error state with isotropic noise.
   T update_block(NavState<T>& state, int block, const Vec3<T>& innovation, T sigma);
+  // Gain applied to covariance and state: the Joseph form expanded for an H
+  // that selects rows (Pb = H P, S = H P H' + R):
+  //   (I - K H) P (I - K H)' + K R K' = P - K Pb - (K Pb)' + K S K',
+  // exact for any gain, then symmetrised; the error is injected.
+  template <int M>
+  void apply_gain(NavState<T>& state, const Eigen::Matrix<T, kN, M>& K, const Eigen::Matrix<T, M, kN>& Pb,
+                  const Eigen::Matrix<T, M, M>& S, const Eigen::Matrix<T, M, 1>& innovation);
 
   FilterNoise<T> noise_;
   Cov P_;
