@@ -45,3 +45,9 @@ add_test(NAME accuracy_tool_json_interface
   COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_accuracy_tool.py"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(accuracy_tool_json_interface PROPERTIES TIMEOUT 600)
+
+# The simulator-honesty report runs and keeps its JSON form (real-recordings issue).
+add_test(NAME compare_sim_real_report
+  COMMAND bash -c "tools/compare-sim-real --seeds 1 --json 2>/dev/null | python3 -c 'import json,sys; t=json.load(sys.stdin)[\"table\"]; assert all(t[k][\"sim\"] is not None and t[k][\"real\"] is not None for k in t), t; print(\"compare_sim_real_report: 1 passed, 0 failed\")'"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(compare_sim_real_report PROPERTIES TIMEOUT 300)
