@@ -99,8 +99,8 @@ class FootNavigator {
   FootOutput<T> last_out_;
   ImuSample<T> prev_;
   bool aligned_ = false;
-  // Alignment accumulators (double-free: sums of up to a few thousand samples
-  // of O(10) values keep ~1e-6 relative precision in float, enough for tilt).
+  // Alignment accumulators, in T: sums of up to a few thousand samples of
+  // O(10) values keep ~1e-6 relative precision in float, enough for tilt.
   Vec3<T> align_accel_sum_ = Vec3<T>::Zero();
   Vec3<T> align_gyro_sum_ = Vec3<T>::Zero();
   int32_t align_count_ = 0;

@@ -4,9 +4,9 @@
 //     T = 1/W sum_k ( |a_k - g a_mean/|a_mean||^2 / sigma_a^2 + |w_k|^2 / sigma_g^2 )
 //   ARED (angular rate energy): T = 1/W sum_k |w_k|^2            [rad^2/s^2]
 //   AMVD (acceleration moving variance): T = 1/W sum_k |a_k - a_mean|^2 [m^2/s^4]
-// The foot is still when T < threshold. The window trails the newest sample,
-// so stance is declared up to W samples late but left as soon as motion enters
-// the window: errors fall on the safe side (a missed ZUPT, not a false one).
+// The foot is still when T < threshold. The window ends at the newest sample;
+// FootNavigator applies the decision to the window's centre (delaying its
+// output by (W-1)/2 samples), or to the newest sample with a trailing window.
 #pragma once
 
 #include <cstdint>

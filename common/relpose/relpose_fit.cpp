@@ -89,14 +89,15 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
     Vec3<T> ambient;
     bool ok;
   };
-  auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc, const Vec3<T>& rv, bool update_weights) {
+  // Residuals of the last accumulate(), for the robust weights.
+  Vec3<T> res[SegmentBuffer<T>::kCapacity];
+  auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc, const Vec3<T>& rv) {
     Normal N;
     Mat6 JtJ = Mat6::Zero();
     Vec6 Jtr = Vec6::Zero();
     Eigen::Matrix<T, 3, 6> Jsum = Eigen::Matrix<T, 3, 6>::Zero();
     Vec3<T> rsum = Vec3<T>::Zero();
     T wsum = T(0), rr = T(0);
-    Vec3<T> res[SegmentBuffer<T>::kCapacity];
     N.ok = true;
     for (int i = 0; i < n; ++i) {
       if (!use[i]) continue;
@@ -122,20 +123,22 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
     N.g = inv_var * (Jtr - wsum * Jm.transpose().lazyProduct(rm));
     N.cost = inv_var * (rr - wsum * rm.squaredNorm()) + prior_w * rv.squaredNorm();
     N.ambient = rm;
-    if (update_weights) {
-      const T k = config_.huber_k;
-      for (int i = 0; i < n; ++i) {
-        if (!use[i]) continue;
-        const T e = (res[i] - rm).norm() * std::sqrt(info[i]) / config_.noise_uT;
-        weight[i] = e <= k ? T(1) : k / e;
-      }
-    }
     for (int j = 3; j < 6; ++j) N.H(j, j) += prior_w;
     N.g.template tail<3>() -= prior_w * rv;
     return N;
   };
+  // Huber weights from the residuals of the accepted linearisation point.
+  auto refresh_weights = [&](const Vec3<T>& ambient) {
+    const T k = config_.huber_k;
+    for (int i = 0; i < n; ++i) {
+      if (!use[i]) continue;
+      const T e = (res[i] - ambient).norm() * std::sqrt(info[i]) / config_.noise_uT;
+      weight[i] = e <= k ? T(1) : k / e;
+    }
+  };
 
-  Normal N = accumulate(T_c, C_c, rot, true);
+  Normal N = accumulate(T_c, C_c, rot);
+  refresh_weights(N.ambient);
   if (!N.ok) return out;
   T lambda = config_.lambda0;
   T last_step = T(0);
@@ -152,12 +155,15 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
     const Vec3<T> T_try = T_c + dx.template head<3>();
     const Mat3<T> C_try = quat_from_rotvec(Vec3<T>(dx.template tail<3>())).toRotationMatrix() * C_c;
     const Vec3<T> rot_try = rot + dx.template tail<3>();
-    const Normal Nt = accumulate(T_try, C_try, rot_try, false);
+    const Normal Nt = accumulate(T_try, C_try, rot_try);
     if (Nt.ok && Nt.cost < N.cost) {
       T_c = T_try;
       C_c = C_try;
       rot = rot_try;
-      N = accumulate(T_c, C_c, rot, true);  // relinearise, refresh robust weights
+      // The trial pass already linearised at the new point (with the current
+      // weights); only the robust weights are refreshed from its residuals.
+      N = Nt;
+      refresh_weights(N.ambient);
       lambda *= T(0.1);
       last_step = dx.norm();
     } else {
