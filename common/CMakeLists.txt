@@ -7,6 +7,8 @@ add_library(magstride_common STATIC
   nav/foot_navigator.cpp
   pipeline/nav_pipeline.cpp
   field/dipole_field.cpp
+  field/calibration_blob.cpp
+  field/tabulated_field.cpp
   relpose/relpose_fit.cpp
   relpose/relpose_corrector.cpp
 )

@@ -14,6 +14,11 @@ target_link_libraries(magstride-sim PRIVATE magstride_sim magstride_recording ma
 target_compile_definitions(magstride-sim PRIVATE MAGSTRIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(magstride-sim PRIVATE -Wall -Wextra -Werror)
 
+add_executable(magstride-bench-sim sim/bench_sim_main.cpp)
+target_link_libraries(magstride-bench-sim PRIVATE magstride_sim magstride_calib)
+target_compile_definitions(magstride-bench-sim PRIVATE MAGSTRIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_options(magstride-bench-sim PRIVATE -Wall -Wextra -Werror)
+
 add_library(magstride_eval STATIC eval/evaluation.cpp)
 target_include_directories(magstride_eval PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(magstride_eval PUBLIC magstride_common magstride_recording)

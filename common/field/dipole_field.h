@@ -26,6 +26,7 @@ struct FieldSample {
   Vec3<T> field_uT = Vec3<T>::Zero();
   Mat3<T> d_field_d_pos = Mat3<T>::Zero();  // d B / d r  [uT/m]
   bool valid = false;
+  bool tabulated = false;  // a tabulated correction contributed (TabulatedField)
 };
 
 template <typename T>

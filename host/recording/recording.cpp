@@ -76,6 +76,7 @@ bool read_csv(const std::string& path, CsvTable& t, std::string& error) {
               " fields, header has " + std::to_string(n);
       return false;
     }
+    t.lines.push_back(lineno);
     ++t.rows;
   }
   return true;

@@ -19,6 +19,7 @@ namespace magstride::rec {
 struct CsvTable {
   std::vector<std::string> names;
   std::vector<double> values;  // row-major
+  std::vector<size_t> lines;   // the file's line number of each row (for messages)
   size_t rows = 0;
   int col(const std::string& name) const;  // -1 if absent
   double at(size_t row, int col) const { return values[row * names.size() + size_t(col)]; }

@@ -1,0 +1,17 @@
+# calib/: bench calibration of the magnet's field (host only: CGAL, Ceres).
+find_package(Ceres REQUIRED)
+find_package(CGAL REQUIRED)
+add_library(magstride_calib STATIC
+  bench_data.cpp
+  dipole_fit.cpp
+  field_triangulation.cpp
+  export.cpp
+  model_selection.cpp
+)
+target_include_directories(magstride_calib PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(magstride_calib PUBLIC magstride_common magstride_recording Eigen3::Eigen Ceres::ceres CGAL::CGAL)
+target_compile_options(magstride_calib PRIVATE -Wall -Wextra -Werror)
+
+add_executable(magstride-calib calib_main.cpp)
+target_link_libraries(magstride-calib PRIVATE magstride_calib)
+target_compile_options(magstride-calib PRIVATE -Wall -Wextra -Werror)
