@@ -21,11 +21,14 @@ magstride_test(nav_unit_tests
   unit/detector_test.cpp
   unit/filter_test.cpp
   unit/field_test.cpp
-  unit/relpose_test.cpp)
+  unit/relpose_test.cpp
+  unit/calibration_blob_test.cpp)
 magstride_test(sim_tests
   unit/sim_consistency_test.cpp
   unit/scenario_test.cpp)
 magstride_test(recording_tests unit/recording_test.cpp)
+magstride_test(calib_tests unit/calib_test.cpp)
+target_link_libraries(calib_tests PRIVATE magstride_calib)
 magstride_test(accuracy_tests integration/accuracy_test.cpp integration/golden_replay_test.cpp)
 
 # The embedded rules, proved by the build: the Cortex-M7 objects of common/
