@@ -54,3 +54,9 @@ add_test(NAME compare_sim_real_report
   COMMAND bash -c "tools/compare-sim-real --seeds 1 --json 2>/dev/null | python3 -c 'import json,sys; t=json.load(sys.stdin)[\"table\"]; assert all(t[k][\"sim\"] is not None and t[k][\"real\"] is not None for k in t), t; print(\"compare_sim_real_report: 1 passed, 0 failed\")'"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(compare_sim_real_report PROPERTIES TIMEOUT 300)
+
+# The calibration command line, and CGAL against scipy (calibration issue).
+add_test(NAME calib_cli
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_calib_cli.py"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(calib_cli PROPERTIES TIMEOUT 600)
