@@ -95,9 +95,51 @@ bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
     s.field_uT = mag_uT;
     segment_.push(s);
   }
+  if (config_.apply_delay_samples > 0) {
+    bool ran = false;
+    if (due_in_ > 0 && --due_in_ == 0) {
+      due_in_ = -1;
+      if (handoff_.load(std::memory_order_acquire) == kDone) {
+        finish(left, pending_result_, result);
+        ran = true;
+      } else {
+        ++counters_.late;  // still running: its buffer frees when it is done
+      }
+    }
+    if (due_in_ < 0 && handoff_.load(std::memory_order_acquire) == kDone) {
+      handoff_.store(kIdle, std::memory_order_release);  // a late result, dropped
+    }
+    if (oR.event != StanceEvent::kStanceEnd) return ran;
+    if (handoff_.load(std::memory_order_acquire) != kIdle || due_in_ > 0) {
+      ++counters_.busy;
+      segment_.clear();
+      return ran;
+    }
+    pending_ = segment_;
+    segment_.clear();
+    due_in_ = config_.apply_delay_samples;
+    handoff_.store(kQueued, std::memory_order_release);
+    if (config_.fit_in_step) run_pending_fit();
+    return ran;
+  }
   if (oR.event != StanceEvent::kStanceEnd) return false;
-  RelPoseFitResult<T> r = fit_.fit(segment_);
+  const RelPoseFitResult<T> r = fit_.fit(segment_);
   segment_.clear();
+  finish(left, r, result);
+  return true;
+}
+
+template <typename T>
+bool RelPoseCorrector<T>::run_pending_fit() {
+  if (handoff_.load(std::memory_order_acquire) != kQueued) return false;
+  pending_result_ = fit_.fit(pending_);
+  handoff_.store(kDone, std::memory_order_release);
+  return true;
+}
+
+template <typename T>
+void RelPoseCorrector<T>::finish(FootNavigator<T>& left, const RelPoseFitResult<T>& r,
+                                 RelPoseFitResult<T>* result) {
   ++counters_.fits;
   ++counters_.by_status[static_cast<int>(r.status) % 5];
   if (r.status == FitStatus::kOk) {
@@ -113,7 +155,6 @@ bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
     ++counters_.rejected_fit;
   }
   if (result) *result = r;
-  return true;
 }
 
 template class RelPoseCorrector<float>;

@@ -21,8 +21,19 @@
 //           foot's position and attitude error in its filter, gated by a
 //           chi-square test on the innovation. The other foot's errors are
 //           treated as known (no joint filter yet): say so in results.
+//
+// Scheduling: a fit costs ~100x a navigation step, so the firmware cannot run
+// it inside the fixed-rate step without making samples late. With
+// apply_delay_samples > 0 the segment is handed over at the stance end (a
+// copy into a second buffer), the fit runs wherever the caller chooses
+// (run_pending_fit(): a lower-priority context on the MCU; inside the step
+// when fit_in_step, offline), and its correction is applied exactly
+// apply_delay_samples steps after the stance end. The result is therefore the
+// same wherever and however fast the fit ran, as long as it finished in time;
+// a fit that did not is dropped and counted (late), never applied late.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 
 #include "common/eigen.h"
@@ -48,11 +59,16 @@ struct RelPoseConfig {
   // believed, whatever the fit's covariance says (both modes).
   T max_correction_m = T(0.10);
   T max_correction_rad = T(0.15);
+  // 0: fit and apply at the stance end, in the step. > 0: see "Scheduling".
+  int apply_delay_samples = 0;
+  bool fit_in_step = true;  // with a delay: run the fit inside step() anyway
   RelPoseFitConfig<T> fit;
 };
 
 struct RelPoseCounters {
   uint32_t fits = 0, applied = 0, rejected_fit = 0, rejected_gate = 0, rejected_size = 0;
+  uint32_t late = 0;  // deferred fits not finished by their apply step (dropped)
+  uint32_t busy = 0;  // segments dropped because the previous fit was still running
   uint32_t by_status[5] = {0, 0, 0, 0, 0};  // indexed by FitStatus
 };
 
@@ -68,18 +84,32 @@ class RelPoseCorrector {
             const FootOutput<T>& out_right, const Vec3<T>& mag_uT, bool mag_valid,
             RelPoseFitResult<T>* result);
 
+  // The deferred fit (apply_delay_samples > 0): true if one was waiting and
+  // has now been computed. Safe to call from a context that step() preempts
+  // (single core): it touches only the handed-over segment and the result.
+  bool run_pending_fit();
+  bool fit_pending() const { return handoff_.load(std::memory_order_acquire) == kQueued; }
+
   bool merged() const { return merged_; }
   const RelPoseCounters& counters() const { return counters_; }
 
  private:
+  enum Handoff : uint8_t { kIdle = 0, kQueued = 1, kDone = 2 };
   void merge_frames(FootNavigator<T>& left, const FootNavigator<T>& right);
   void apply(FootNavigator<T>& left, const RelPoseFitResult<T>& r);
+  void finish(FootNavigator<T>& left, const RelPoseFitResult<T>& r, RelPoseFitResult<T>* result);
 
   RelPoseConfig<T> config_;
   RelPoseFit<T> fit_;
   SegmentBuffer<T> segment_;
   bool merged_ = false;
   RelPoseCounters counters_;
+  // Deferred fit: written by step() only while kIdle, by run_pending_fit()
+  // only while kQueued.
+  SegmentBuffer<T> pending_;
+  RelPoseFitResult<T> pending_result_;
+  std::atomic<uint8_t> handoff_{kIdle};
+  int32_t due_in_ = -1;  // steps until the pending correction is applied
 };
 
 extern template class RelPoseCorrector<float>;

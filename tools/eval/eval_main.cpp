@@ -33,7 +33,10 @@ error against its truth columns.
                       zupt_sigma zaru_sigma init_tilt_sigma
                       init_accel_bias_sigma init_gyro_bias_sigma
                       sigma_accel sigma_gyro min_stance_s zaru (0/1)
-                      centered (0/1: trailing detector window); SI units
+                      centered (0/1: trailing detector window)
+                      fit_delay_samples (the firmware's deferred fit: the
+                      correction lands this many samples after the stance end);
+                      SI units
   -h, --help          this text
 )";
 

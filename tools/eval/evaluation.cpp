@@ -57,6 +57,8 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     b.magnetometer_pos_right_body_m = a.magnetometer_pos_right_body_m.template cast<T>();
     b.magnet_moment_Am2 = T(a.magnet_moment_Am2);
     b.initial_offset_m = a.initial_offset_m.template cast<T>();
+    b.apply_delay_samples = a.apply_delay_samples;
+    b.fit_in_step = a.fit_in_step;
   }
   NavPipeline<T> nav(cfg);
   const size_t n = rec.rows;
@@ -260,7 +262,7 @@ const std::vector<std::string>& param_names() {
   static const std::vector<std::string> names = {
       "accel_noise", "gyro_noise", "accel_bias_rw", "gyro_bias_rw", "zupt_sigma", "zaru_sigma",
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
-      "sigma_gyro", "min_stance_s", "zaru", "centered"};
+      "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples"};
   return names;
 }
 
@@ -296,6 +298,8 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         f.zero_rate_update = value != 0.0;
       } else if (name == "centered") {
         f.detector_centered = value != 0.0;
+      } else if (name == "fit_delay_samples") {
+        cfg.relpose.apply_delay_samples = static_cast<int>(value);
       } else if (double* slot = param_slot(f, name)) {
         *slot = value;
       }
