@@ -26,6 +26,7 @@ endif()
 add_compile_options(-fno-associative-math -fno-fast-math)
 
 add_subdirectory(common)
+add_subdirectory(firmware)
 
 if(NOT MAGSTRIDE_TARGET)
   enable_testing()

@@ -6,6 +6,9 @@ add_library(magstride_common STATIC
   nav/stance_segmenter.cpp
   nav/foot_navigator.cpp
   pipeline/nav_pipeline.cpp
+  pipeline/pipeline_defaults.cpp
+  protocol/position_frame.cpp
+  protocol/sil_stream.cpp
   field/dipole_field.cpp
   field/calibration_blob.cpp
   field/tabulated_field.cpp

@@ -28,6 +28,10 @@ add_executable(magstride-eval eval/eval_main.cpp)
 target_link_libraries(magstride-eval PRIVATE magstride_eval)
 target_compile_options(magstride-eval PRIVATE -Wall -Wextra -Werror)
 
+add_executable(magstride-sil-pack sil/sil_pack_main.cpp)
+target_link_libraries(magstride-sil-pack PRIVATE magstride_eval)
+target_compile_options(magstride-sil-pack PRIVATE -Wall -Wextra -Werror)
+
 find_package(benchmark REQUIRED)
 add_executable(magstride-bench-nav benchmarks/bench_nav.cpp)
 target_link_libraries(magstride-bench-nav PRIVATE magstride_eval magstride_sim benchmark::benchmark)

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "common/nav/earth.h"
+#include "common/pipeline/pipeline_defaults.h"
 
 namespace magstride::eval {
 
@@ -28,38 +29,7 @@ double median_dt_s(const std::vector<int64_t>& t) {
 template <typename T>
 void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg_d,
                     const std::vector<uint8_t>& zv_labels, EvalResult& out) {
-  PipelineConfig<T> cfg;
-  for (int f = 0; f < kFootCount; ++f) {
-    cfg.foot_present[f] = cfg_d.foot_present[f];
-    const auto& a = cfg_d.foot[f];
-    auto& b = cfg.foot[f];
-    b.strapdown.gravity_mps2 = T(a.strapdown.gravity_mps2);
-    b.strapdown.earth_rate_n_radps = a.strapdown.earth_rate_n_radps.template cast<T>();
-    b.detector.kind = a.detector.kind;
-    b.detector.window = a.detector.window;
-    b.detector.gravity_mps2 = T(a.detector.gravity_mps2);
-    b.detector.sigma_accel_mps2 = T(a.detector.sigma_accel_mps2);
-    b.detector.sigma_gyro_radps = T(a.detector.sigma_gyro_radps);
-    b.detector.threshold = T(a.detector.threshold);
-    b.stance = a.stance;
-    b.noise = a.noise.template cast<T>();
-    b.align_us = a.align_us;
-    b.align_min_us = a.align_min_us;
-    b.zero_rate_update = a.zero_rate_update;
-    b.detector_centered = a.detector_centered;
-  }
-  {
-    const auto& a = cfg_d.relpose;
-    auto& b = cfg.relpose;
-    b.mode = a.mode;
-    b.magnet_pos_left_body_m = a.magnet_pos_left_body_m.template cast<T>();
-    b.C_left_body_from_magnet = a.C_left_body_from_magnet.template cast<T>();
-    b.magnetometer_pos_right_body_m = a.magnetometer_pos_right_body_m.template cast<T>();
-    b.magnet_moment_Am2 = T(a.magnet_moment_Am2);
-    b.initial_offset_m = a.initial_offset_m.template cast<T>();
-    b.apply_delay_samples = a.apply_delay_samples;
-    b.fit_in_step = a.fit_in_step;
-  }
+  PipelineConfig<T> cfg = cast_config<T>(cfg_d);
   NavPipeline<T> nav(cfg);
   const size_t n = rec.rows;
   for (int f = 0; f < kFootCount; ++f) {
@@ -273,24 +243,16 @@ bool is_known_param(const std::string& name) {
 }
 
 PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
-  PipelineConfig<double> cfg;
-  const double lat = opt.latitude_deg * M_PI / 180.0;
+  PipelineConfig<double> cfg = default_pipeline_config(rate_hz, opt.latitude_deg * M_PI / 180.0);
   for (auto& f : cfg.foot) {
-    f.strapdown.gravity_mps2 = EarthModel::normal_gravity_mps2(lat, 0.0);
-    // Only the vertical Earth rate is compensated: its horizontal part needs
-    // true north, which a foot-mounted INS indoors does not know.
-    f.strapdown.earth_rate_n_radps = Eigen::Vector3d(0, 0, EarthModel::kEarthRate_radps * std::sin(lat));
     f.detector.kind = opt.detector;
-    f.detector.gravity_mps2 = f.strapdown.gravity_mps2;
-    f.detector.window = opt.window > 0 ? opt.window : std::clamp(int(std::lround(0.0125 * rate_hz)), 3, 31);
+    if (opt.window > 0) f.detector.window = opt.window;
     switch (opt.detector) {
       case DetectorKind::kShoe: f.detector.threshold = 1e7; break;
       case DetectorKind::kAred: f.detector.threshold = 0.05; break;   // (rad/s)^2
       case DetectorKind::kAmvd: f.detector.threshold = 0.05; break;   // (m/s^2)^2
     }
     if (opt.threshold > 0) f.detector.threshold = opt.threshold;
-    f.stance.min_stance_us = 40000;
-    f.align_us = 1000000;
     for (const auto& [name, value] : opt.params) {
       if (name == "min_stance_s") {
         f.stance.min_stance_us = int64_t(std::llround(value * 1e6));

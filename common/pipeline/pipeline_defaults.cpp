@@ -1,0 +1,65 @@
+#include "common/pipeline/pipeline_defaults.h"
+
+#include <cmath>
+
+#include "common/nav/earth.h"
+
+namespace magstride {
+
+PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_rad) {
+  PipelineConfig<double> cfg;
+  for (auto& f : cfg.foot) {
+    f.strapdown.gravity_mps2 = EarthModel::normal_gravity_mps2(latitude_rad, 0.0);
+    // Only the vertical Earth rate is compensated: its horizontal part needs
+    // true north, which a foot-mounted INS indoors does not know.
+    f.strapdown.earth_rate_n_radps = Eigen::Vector3d(0, 0, EarthModel::kEarthRate_radps * std::sin(latitude_rad));
+    f.detector.kind = DetectorKind::kShoe;
+    f.detector.gravity_mps2 = f.strapdown.gravity_mps2;
+    long w = std::lround(0.0125 * rate_hz);
+    f.detector.window = static_cast<int>(w < 3 ? 3 : (w > 31 ? 31 : w));
+    f.detector.threshold = 1e7;
+    f.stance.min_stance_us = 40000;
+    f.align_us = 1000000;
+  }
+  return cfg;
+}
+
+template <typename T>
+PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
+  PipelineConfig<T> cfg;
+  for (int f = 0; f < kFootCount; ++f) {
+    cfg.foot_present[f] = cfg_d.foot_present[f];
+    const auto& a = cfg_d.foot[f];
+    auto& b = cfg.foot[f];
+    b.strapdown.gravity_mps2 = T(a.strapdown.gravity_mps2);
+    b.strapdown.earth_rate_n_radps = a.strapdown.earth_rate_n_radps.template cast<T>();
+    b.detector.kind = a.detector.kind;
+    b.detector.window = a.detector.window;
+    b.detector.gravity_mps2 = T(a.detector.gravity_mps2);
+    b.detector.sigma_accel_mps2 = T(a.detector.sigma_accel_mps2);
+    b.detector.sigma_gyro_radps = T(a.detector.sigma_gyro_radps);
+    b.detector.threshold = T(a.detector.threshold);
+    b.stance = a.stance;
+    b.noise = a.noise.template cast<T>();
+    b.align_us = a.align_us;
+    b.align_min_us = a.align_min_us;
+    b.zero_rate_update = a.zero_rate_update;
+    b.detector_centered = a.detector_centered;
+  }
+  const auto& a = cfg_d.relpose;
+  auto& b = cfg.relpose;
+  b.mode = a.mode;
+  b.magnet_pos_left_body_m = a.magnet_pos_left_body_m.template cast<T>();
+  b.C_left_body_from_magnet = a.C_left_body_from_magnet.template cast<T>();
+  b.magnetometer_pos_right_body_m = a.magnetometer_pos_right_body_m.template cast<T>();
+  b.magnet_moment_Am2 = T(a.magnet_moment_Am2);
+  b.initial_offset_m = a.initial_offset_m.template cast<T>();
+  b.apply_delay_samples = a.apply_delay_samples;
+  b.fit_in_step = a.fit_in_step;
+  return cfg;
+}
+
+template PipelineConfig<float> cast_config<float>(const PipelineConfig<double>&);
+template PipelineConfig<double> cast_config<double>(const PipelineConfig<double>&);
+
+}  // namespace magstride

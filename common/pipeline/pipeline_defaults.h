@@ -1,0 +1,23 @@
+// The navigation's default configuration, one definition for the firmware,
+// the posix port and the offline evaluation (docs/navigation.md has the table
+// and where each value comes from). Built in double once at start-up: the
+// constants then reach float by the same cast on every build, so the firmware
+// and the evaluation run the same numbers.
+#pragma once
+
+#include "common/pipeline/nav_pipeline.h"
+
+namespace magstride {
+
+// SHOE detector with a centred ~12.5 ms window, WGS-84 gravity and the
+// vertical Earth rate at latitude_rad, 40 ms minimum stance, 1 s alignment.
+PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_rad);
+
+// The same configuration in another scalar type.
+template <typename T>
+PipelineConfig<T> cast_config(const PipelineConfig<double>& c);
+
+extern template PipelineConfig<float> cast_config<float>(const PipelineConfig<double>&);
+extern template PipelineConfig<double> cast_config<double>(const PipelineConfig<double>&);
+
+}  // namespace magstride

@@ -1,0 +1,137 @@
+#include "common/protocol/sil_stream.h"
+
+#include <cmath>
+#include <cstring>
+
+#include "common/pipeline/pipeline_defaults.h"
+
+namespace magstride {
+
+namespace {
+
+uint16_t get_u16(const uint8_t* p) { return static_cast<uint16_t>(p[0] | (p[1] << 8)); }
+uint32_t get_u32(const uint8_t* p) {
+  return static_cast<uint32_t>(p[0]) | (static_cast<uint32_t>(p[1]) << 8) |
+         (static_cast<uint32_t>(p[2]) << 16) | (static_cast<uint32_t>(p[3]) << 24);
+}
+float get_f32(const uint8_t* p) {
+  const uint32_t v = get_u32(p);
+  float f;
+  std::memcpy(&f, &v, 4);
+  return f;
+}
+void put_u16(uint8_t* p, uint16_t v) {
+  p[0] = static_cast<uint8_t>(v & 0xFFu);
+  p[1] = static_cast<uint8_t>(v >> 8);
+}
+void put_u32(uint8_t* p, uint32_t v) {
+  for (int i = 0; i < 4; ++i) p[i] = static_cast<uint8_t>((v >> (8 * i)) & 0xFFu);
+}
+void put_f32(uint8_t* p, float f) {
+  uint32_t v;
+  std::memcpy(&v, &f, 4);
+  put_u32(p, v);
+}
+bool finite3(const float* v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
+
+}  // namespace
+
+bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h) {
+  if (p == nullptr || n < SilHeader::kBytes) return false;
+  if (std::memcmp(p, "MSSS", 4) != 0 || get_u16(p + 4) != 1 || get_u16(p + 6) != SilHeader::kBytes) return false;
+  SilHeader t;
+  t.rate_hz = get_f32(p + 8);
+  t.latitude_rad = get_f32(p + 12);
+  t.mode = p[16];
+  t.feet_present = p[17];
+  t.fit_delay_samples = get_u16(p + 18);
+  for (int i = 0; i < 3; ++i) {
+    t.magnet_pos_left_body_m[i] = get_f32(p + 20 + 4 * i);
+    t.magnet_axis_left_body[i] = get_f32(p + 32 + 4 * i);
+    t.magnetometer_pos_right_body_m[i] = get_f32(p + 44 + 4 * i);
+  }
+  t.magnet_moment_Am2 = get_f32(p + 56);
+  t.records = get_u32(p + 60);
+  if (!(t.rate_hz > 10.f && t.rate_hz < 10000.f) || !std::isfinite(t.latitude_rad) || t.mode > 2 ||
+      (t.feet_present & ~3u) != 0 || t.feet_present == 0 || !finite3(t.magnet_pos_left_body_m) ||
+      !finite3(t.magnet_axis_left_body) || !finite3(t.magnetometer_pos_right_body_m) ||
+      !std::isfinite(t.magnet_moment_Am2)) {
+    return false;
+  }
+  h = t;
+  return true;
+}
+
+void encode_sil_header(const SilHeader& h, uint8_t out[SilHeader::kBytes]) {
+  std::memset(out, 0, SilHeader::kBytes);
+  std::memcpy(out, "MSSS", 4);
+  put_u16(out + 4, 1);
+  put_u16(out + 6, SilHeader::kBytes);
+  put_f32(out + 8, h.rate_hz);
+  put_f32(out + 12, h.latitude_rad);
+  out[16] = h.mode;
+  out[17] = h.feet_present;
+  put_u16(out + 18, h.fit_delay_samples);
+  for (int i = 0; i < 3; ++i) {
+    put_f32(out + 20 + 4 * i, h.magnet_pos_left_body_m[i]);
+    put_f32(out + 32 + 4 * i, h.magnet_axis_left_body[i]);
+    put_f32(out + 44 + 4 * i, h.magnetometer_pos_right_body_m[i]);
+  }
+  put_f32(out + 56, h.magnet_moment_Am2);
+  put_u32(out + 60, h.records);
+}
+
+bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in) {
+  PipelineInput<float> r;
+  uint64_t t = 0;
+  for (int i = 0; i < 8; ++i) t |= static_cast<uint64_t>(p[i]) << (8 * i);
+  r.time_us = static_cast<int64_t>(t);
+  float v[15];
+  for (int i = 0; i < 15; ++i) {
+    v[i] = get_f32(p + 8 + 4 * i);
+    if (!std::isfinite(v[i])) return false;
+  }
+  for (int f = 0; f < kFootCount; ++f) {
+    r.imu[f].time_us = r.time_us;
+    r.imu[f].accel_b_mps2 = Vec3<float>(v[6 * f], v[6 * f + 1], v[6 * f + 2]);
+    r.imu[f].gyro_b_radps = Vec3<float>(v[6 * f + 3], v[6 * f + 4], v[6 * f + 5]);
+  }
+  r.mag_uT = Vec3<float>(v[12], v[13], v[14]);
+  r.mag_valid = (p[68] & 1u) != 0;
+  in = r;
+  return true;
+}
+
+void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kRecordBytes]) {
+  std::memset(out, 0, SilHeader::kRecordBytes);
+  const uint64_t t = static_cast<uint64_t>(in.time_us);
+  for (int i = 0; i < 8; ++i) out[i] = static_cast<uint8_t>((t >> (8 * i)) & 0xFFu);
+  for (int f = 0; f < kFootCount; ++f)
+    for (int i = 0; i < 3; ++i) {
+      put_f32(out + 8 + 24 * f + 4 * i, in.imu[f].accel_b_mps2(i));
+      put_f32(out + 20 + 24 * f + 4 * i, in.imu[f].gyro_b_radps(i));
+    }
+  for (int i = 0; i < 3; ++i) put_f32(out + 56 + 4 * i, in.mag_valid ? in.mag_uT(i) : 0.f);
+  out[68] = in.mag_valid ? 1u : 0u;
+}
+
+PipelineConfig<float> sil_pipeline_config(const SilHeader& h) {
+  PipelineConfig<double> c = default_pipeline_config(double(h.rate_hz), double(h.latitude_rad));
+  c.foot_present[kLeftFoot] = (h.feet_present & 1u) != 0;
+  c.foot_present[kRightFoot] = (h.feet_present & 2u) != 0;
+  c.relpose.mode = static_cast<CorrectionMode>(h.mode);
+  c.relpose.apply_delay_samples = h.fit_delay_samples;
+  c.relpose.fit_in_step = true;  // the app turns it off where a background context runs it
+  c.relpose.magnet_pos_left_body_m =
+      Eigen::Vector3d(double(h.magnet_pos_left_body_m[0]), double(h.magnet_pos_left_body_m[1]), double(h.magnet_pos_left_body_m[2]));
+  const Eigen::Vector3d axis = Eigen::Vector3d(double(h.magnet_axis_left_body[0]), double(h.magnet_axis_left_body[1]),
+                                               double(h.magnet_axis_left_body[2])).normalized();
+  c.relpose.C_left_body_from_magnet = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), axis).toRotationMatrix();
+  c.relpose.magnetometer_pos_right_body_m =
+      Eigen::Vector3d(double(h.magnetometer_pos_right_body_m[0]), double(h.magnetometer_pos_right_body_m[1]),
+                      double(h.magnetometer_pos_right_body_m[2]));
+  c.relpose.magnet_moment_Am2 = double(h.magnet_moment_Am2);
+  return cast_config<float>(c);
+}
+
+}  // namespace magstride

@@ -1,0 +1,54 @@
+// The software-in-the-loop sample stream: what the posix port and the
+// Cortex-M7 image in QEMU read in place of the sensor drivers, so that both
+// see bit-identical inputs. Written on the host from a recording
+// (magstride-sil-pack); little-endian, decoded byte by byte.
+//
+// Header (64 bytes):
+//   0  4  magic "MSSS"         4  u16 version (1)      6  u16 header bytes (64)
+//   8  f32 rate_hz            12  f32 latitude_rad
+//   16 u8 correction mode (CorrectionMode)  17 u8 feet present (bit0 left, bit1 right)
+//   18 u16 fit delay [samples]
+//   20 3 x f32 magnet position in the left IMU body [m]
+//   32 3 x f32 magnet axis in the left IMU body (unit)
+//   44 3 x f32 magnetometer position in the right IMU body [m]
+//   56 f32 magnet moment [A m^2]      60 u32 record count
+// Record (72 bytes):
+//   0  i64 time_us
+//   8  6 x f32 left accel [m/s^2], gyro [rad/s];  32  6 x f32 right
+//   56 3 x f32 magnetometer [uT]
+//   68 u8 flags: bit0 magnetometer sample valid; 69..71 zero
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "common/pipeline/nav_pipeline.h"
+
+namespace magstride {
+
+struct SilHeader {
+  static constexpr size_t kBytes = 64;
+  static constexpr size_t kRecordBytes = 72;
+  float rate_hz = 400.f, latitude_rad = 0.f;
+  uint8_t mode = 0, feet_present = 3;
+  uint16_t fit_delay_samples = 0;
+  float magnet_pos_left_body_m[3] = {0, 0, 0};
+  float magnet_axis_left_body[3] = {0, 0, 1};
+  float magnetometer_pos_right_body_m[3] = {0, 0, 0};
+  float magnet_moment_Am2 = 0.f;
+  uint32_t records = 0;
+};
+
+// False for a wrong magic/version/size or non-finite values.
+bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h);
+void encode_sil_header(const SilHeader& h, uint8_t out[SilHeader::kBytes]);
+
+// False for non-finite values (the record is not used).
+bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in);
+void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kRecordBytes]);
+
+// The pipeline configuration a stream asks for: the shared defaults, the
+// stream's rate, latitude, mode, magnet geometry and fit delay.
+PipelineConfig<float> sil_pipeline_config(const SilHeader& h);
+
+}  // namespace magstride

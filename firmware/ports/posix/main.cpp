@@ -1,0 +1,163 @@
+// magstride-fw-posix: the firmware application as a Linux process (software
+// in the loop). Samples come from a SIL stream (magstride-sil-pack makes one
+// from any recording), frames go to a candump-format log and/or a SocketCAN
+// interface. The same NavApp as the Cortex-M7 image; here cycle() and
+// background() simply alternate.
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include <net/if.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <unistd.h>
+#include <linux/can.h>
+#include <linux/can/raw.h>
+
+#include "common/protocol/sil_stream.h"
+#include "firmware/app/nav_app.h"
+
+using namespace magstride;
+
+namespace {
+
+const char* kUsage = R"(usage: magstride-fw-posix --input STREAM.bin [--output FRAMES.log] [options]
+
+Runs the firmware application on a SIL stream (see magstride-sil-pack) and
+writes its CAN frames as a candump log (can-utils `candump -l` format).
+
+  --input FILE      SIL stream
+  --output FILE     candump log (written atomically; '-' for stdout)
+  --iface NAME      interface name written in the log (default can0)
+  --socketcan NAME  also send every frame on this SocketCAN interface
+  --quiet           no summary on stderr
+  -h, --help        this text
+)";
+
+[[noreturn]] void die(const std::string& m, int code = 2) {
+  std::fprintf(stderr, "magstride-fw-posix: %s\n", m.c_str());
+  std::exit(code);
+}
+
+class PosixIo : public AppIo {
+ public:
+  PosixIo(FILE* in, FILE* log, const std::string& iface, int can_fd) : in_(in), log_(log), iface_(iface), can_fd_(can_fd) {}
+  bool read_sample(PipelineInput<float>& s, uint16_t* faults) override {
+    uint8_t rec[SilHeader::kRecordBytes];
+    const size_t n = std::fread(rec, 1, sizeof rec, in_);
+    if (n == 0) return false;
+    if (n != sizeof rec) {
+      *faults = static_cast<uint16_t>(*faults | kFaultInput);
+      truncated_ = true;
+      return false;
+    }
+    if (!decode_sil_record(rec, s)) {
+      *faults = static_cast<uint16_t>(*faults | kFaultInput);
+      ++bad_records_;
+      return false;
+    }
+    return true;
+  }
+  void send_frame(const CanFrame& f, int64_t time_us) override {
+    char line[128];
+    const size_t n = format_candump_line(f, time_us, iface_.c_str(), line, sizeof line);
+    if (log_ && std::fwrite(line, 1, n, log_) != n) write_error_ = true;
+    if (can_fd_ >= 0) {
+      struct can_frame cf;
+      std::memset(&cf, 0, sizeof cf);
+      cf.can_id = f.id;
+      cf.can_dlc = f.len;
+      std::memcpy(cf.data, f.data, 8);
+      if (::write(can_fd_, &cf, sizeof cf) != static_cast<ssize_t>(sizeof cf)) ++can_errors_;
+    }
+    ++frames_;
+  }
+  bool truncated_ = false, write_error_ = false;
+  unsigned bad_records_ = 0, can_errors_ = 0, frames_ = 0;
+
+ private:
+  FILE* in_;
+  FILE* log_;
+  std::string iface_;
+  int can_fd_;
+};
+
+int open_socketcan(const std::string& name) {
+  const int fd = ::socket(PF_CAN, SOCK_RAW, CAN_RAW);
+  if (fd < 0) die("socketcan: socket(): " + std::string(std::strerror(errno)), 1);
+  struct ifreq ifr;
+  std::memset(&ifr, 0, sizeof ifr);
+  std::strncpy(ifr.ifr_name, name.c_str(), IFNAMSIZ - 1);
+  if (::ioctl(fd, SIOCGIFINDEX, &ifr) < 0) die("socketcan: no interface '" + name + "': " + std::strerror(errno), 1);
+  struct sockaddr_can addr;
+  std::memset(&addr, 0, sizeof addr);
+  addr.can_family = AF_CAN;
+  addr.can_ifindex = ifr.ifr_ifindex;
+  if (::bind(fd, reinterpret_cast<struct sockaddr*>(&addr), sizeof addr) < 0)
+    die("socketcan: bind(" + name + "): " + std::strerror(errno), 1);
+  return fd;
+}
+
+}  // namespace
+
+// Static: the pipeline is large, and the MCU keeps it in .bss the same way.
+alignas(NavApp) static unsigned char g_app_storage[sizeof(NavApp)];
+
+int main(int argc, char** argv) {
+  std::string input, output, iface = "can0", socketcan;
+  bool quiet = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) die("missing value after " + a);
+      return argv[++i];
+    };
+    if (a == "-h" || a == "--help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (a == "--input") input = next();
+    else if (a == "--output") output = next();
+    else if (a == "--iface") iface = next();
+    else if (a == "--socketcan") socketcan = next();
+    else if (a == "--quiet") quiet = true;
+    else die("unknown option '" + a + "' (see --help)");
+  }
+  if (input.empty()) die("no --input; see --help");
+  FILE* in = std::fopen(input.c_str(), "rb");
+  if (!in) die(input + ": cannot open (" + std::strerror(errno) + ")", 1);
+  uint8_t hb[SilHeader::kBytes];
+  SilHeader h;
+  if (std::fread(hb, 1, sizeof hb, in) != sizeof hb || !decode_sil_header(hb, sizeof hb, h))
+    die(input + ": not a SIL stream (bad header)", 1);
+  const std::string tmp = output.empty() || output == "-" ? "" : output + ".partial";
+  FILE* log = output == "-" ? stdout : (tmp.empty() ? nullptr : std::fopen(tmp.c_str(), "w"));
+  if (!tmp.empty() && !log) die(tmp + ": cannot open (" + std::strerror(errno) + ")", 1);
+  const int can_fd = socketcan.empty() ? -1 : open_socketcan(socketcan);
+
+  PosixIo io(in, log, iface, can_fd);
+  PipelineConfig<float> cfg = sil_pipeline_config(h);
+  cfg.relpose.fit_in_step = false;  // background() runs it, as on the MCU
+  NavApp* app = new (g_app_storage) NavApp(cfg, AppOptions(), &io);
+  while (app->cycle()) app->background();
+  std::fclose(in);
+  if (can_fd >= 0) ::close(can_fd);
+  bool ok = !io.truncated_ && io.bad_records_ == 0 && !io.write_error_;
+  if (log && log != stdout) {
+    ok = (std::fclose(log) == 0) && ok;
+    if (ok && std::rename(tmp.c_str(), output.c_str()) != 0) ok = false;
+    if (!ok) std::remove(tmp.c_str());
+  }
+  if (!quiet) {
+    const auto& L = app->pipeline().foot(kLeftFoot).state().pos_n_m;
+    const auto& R = app->pipeline().foot(kRightFoot).state().pos_n_m;
+    std::fprintf(stderr,
+                 "magstride-fw-posix: %u samples, %u frames, fits applied %u, late %u; end left [%.4f %.4f %.4f] "
+                 "right [%.4f %.4f %.4f] m%s\n",
+                 app->samples(), io.frames_, app->health().fits_applied, app->health().late_fits, double(L.x()),
+                 double(L.y()), double(L.z()), double(R.x()), double(R.y()), double(R.z()),
+                 ok ? "" : " (INPUT OR OUTPUT ERROR)");
+  }
+  return ok ? 0 : 1;
+}

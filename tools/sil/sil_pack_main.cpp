@@ -1,0 +1,137 @@
+// magstride-sil-pack: a recording (CSV + sidecar) to the SIL stream that the
+// firmware's posix port and its Cortex-M7 image in QEMU read
+// (common/protocol/sil_stream.h).
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "common/protocol/sil_stream.h"
+#include "host/recording/recording.h"
+#include "tools/eval/evaluation.h"
+
+using namespace magstride;
+
+namespace {
+
+const char* kUsage = R"(usage: magstride-sil-pack RECORDING.csv -o STREAM.bin [options]
+
+Packs a recording into the firmware's SIL stream: header (rate, latitude,
+correction mode, magnet geometry from the sidecar), then one 72-byte record
+per sample with both IMUs and the magnetometer.
+
+  -o, --output FILE   output stream (written atomically)
+  --mode M            classical | patent | fused (default fused; needs the
+                      sidecar's magnet geometry unless classical)
+  --fit-delay N       samples between a stance end and its correction
+                      (default 80: 200 ms at 400 Hz, the MCU's fit budget)
+  --seconds S         only the first S seconds
+  --latitude-deg D    latitude (default 52.23, as magstride-eval)
+  -h, --help          this text
+)";
+
+[[noreturn]] void die(const std::string& m, int code = 2) {
+  std::fprintf(stderr, "magstride-sil-pack: %s\n", m.c_str());
+  std::exit(code);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string in_path, out_path, mode = "fused";
+  int delay = 80;
+  double seconds = -1, lat_deg = 52.23;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) die("missing value after " + a);
+      return argv[++i];
+    };
+    if (a == "-h" || a == "--help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (a == "-o" || a == "--output") out_path = next();
+    else if (a == "--mode") mode = next();
+    else if (a == "--fit-delay") delay = std::atoi(next().c_str());
+    else if (a == "--seconds") seconds = std::atof(next().c_str());
+    else if (a == "--latitude-deg") lat_deg = std::atof(next().c_str());
+    else if (!a.empty() && a[0] == '-') die("unknown option '" + a + "' (see --help)");
+    else in_path = a;
+  }
+  if (in_path.empty() || out_path.empty()) die("need RECORDING.csv and -o STREAM.bin; see --help");
+  if (delay < 0 || delay > 65535) die("--fit-delay must be 0..65535");
+  rec::Recording r;
+  std::string err;
+  if (!rec::load_recording(in_path, r, err)) die(err, 1);
+  SilHeader h;
+  if (mode == "classical") h.mode = 0;
+  else if (mode == "patent") h.mode = 1;
+  else if (mode == "fused") h.mode = 2;
+  else die("--mode must be classical, patent or fused");
+  h.feet_present = static_cast<uint8_t>((r.feet[0].present ? 1 : 0) | (r.feet[1].present ? 2 : 0));
+  if (h.feet_present == 0) die(in_path + ": no IMU columns", 1);
+  std::vector<int64_t> dts;
+  for (size_t i = 1; i < r.time_us.size(); ++i)
+    if (r.time_us[i] > r.time_us[i - 1]) dts.push_back(r.time_us[i] - r.time_us[i - 1]);
+  if (dts.empty()) die(in_path + ": fewer than two timestamps", 1);
+  std::nth_element(dts.begin(), dts.begin() + long(dts.size() / 2), dts.end());
+  h.rate_hz = static_cast<float>(1e6 / double(dts[dts.size() / 2]));
+  h.latitude_rad = static_cast<float>(lat_deg * M_PI / 180.0);
+  h.fit_delay_samples = static_cast<uint16_t>(delay);
+  if (h.mode != 0) {
+    RelPoseConfig<double> g;
+    if (!r.has_sidecar || !eval::relpose_geometry_from_sidecar(r.sidecar, g, err)) die(in_path + ": " + err, 1);
+    const Eigen::Vector3d axis = g.C_left_body_from_magnet.col(2);
+    for (int i = 0; i < 3; ++i) {
+      h.magnet_pos_left_body_m[i] = static_cast<float>(g.magnet_pos_left_body_m(i));
+      h.magnet_axis_left_body[i] = static_cast<float>(axis(i));
+      h.magnetometer_pos_right_body_m[i] = static_cast<float>(g.magnetometer_pos_right_body_m(i));
+    }
+    h.magnet_moment_Am2 = static_cast<float>(g.magnet_moment_Am2);
+  }
+  std::vector<uint8_t> body;
+  size_t skipped = 0;
+  const int64_t t0 = r.time_us.empty() ? 0 : r.time_us.front();
+  for (size_t k = 0; k < r.time_us.size(); ++k) {
+    if (seconds > 0 && double(r.time_us[k] - t0) * 1e-6 > seconds) break;
+    PipelineInput<float> in;
+    in.time_us = r.time_us[k];
+    bool ok = true;
+    for (int f = 0; f < kFootCount; ++f) {
+      if (!r.feet[f].present) continue;
+      in.imu[f].time_us = in.time_us;
+      in.imu[f].accel_b_mps2 = r.feet[f].accel_mps2[k].cast<float>();
+      in.imu[f].gyro_b_radps = r.feet[f].gyro_radps[k].cast<float>();
+      ok = ok && in.imu[f].accel_b_mps2.allFinite() && in.imu[f].gyro_b_radps.allFinite();
+    }
+    if (!ok) {
+      ++skipped;
+      continue;
+    }
+    if (r.feet[1].has_mag && r.feet[1].mag_uT[k].allFinite()) {
+      in.mag_uT = r.feet[1].mag_uT[k].cast<float>();
+      in.mag_valid = true;
+    }
+    uint8_t rec_bytes[SilHeader::kRecordBytes];
+    encode_sil_record(in, rec_bytes);
+    body.insert(body.end(), rec_bytes, rec_bytes + sizeof rec_bytes);
+  }
+  h.records = static_cast<uint32_t>(body.size() / SilHeader::kRecordBytes);
+  uint8_t hb[SilHeader::kBytes];
+  encode_sil_header(h, hb);
+  const std::string tmp = out_path + ".partial";
+  FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) die(tmp + ": cannot open (" + std::strerror(errno) + ")", 1);
+  bool ok = std::fwrite(hb, 1, sizeof hb, f) == sizeof hb && std::fwrite(body.data(), 1, body.size(), f) == body.size();
+  ok = std::fclose(f) == 0 && ok;
+  if (!ok || std::rename(tmp.c_str(), out_path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    die(out_path + ": write failed", 1);
+  }
+  std::fprintf(stderr, "magstride-sil-pack: %u records at %.1f Hz, mode %s, fit delay %d (%zu NaN rows skipped)\n",
+               h.records, double(h.rate_hz), mode.c_str(), delay, skipped);
+  return 0;
+}
