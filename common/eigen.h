@@ -22,6 +22,8 @@
 #endif
 #endif
 
+#include <cmath>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <Eigen/Cholesky>
@@ -54,6 +56,24 @@ inline Quat<T> quat_from_rotvec(const Vec3<T>& rv) {
     s = std::sin(half) / angle;
   }
   return Quat<T>(std::cos(half), s * rv.x(), s * rv.y(), s * rv.z());
+}
+
+// The rotation that takes unit vector a onto unit vector b: the closed form
+// of Eigen's Quaternion::FromTwoVectors (whose opposite-vector branch runs a
+// JacobiSVD that allocates), with a fixed axis for the opposite case.
+template <typename T>
+inline Quat<T> quat_from_two_unit_vectors(const Vec3<T>& a, const Vec3<T>& b) {
+  const T c = a.dot(b);
+  if (c < T(-1) + T(1e-6)) {
+    Vec3<T> axis = a.cross(Vec3<T>::UnitX());
+    if (axis.squaredNorm() < T(1e-6)) axis = a.cross(Vec3<T>::UnitY());
+    axis.normalize();
+    return Quat<T>(T(0), axis.x(), axis.y(), axis.z());
+  }
+  const Vec3<T> axis = a.cross(b);
+  const T s = std::sqrt((T(1) + c) * T(2));
+  const Vec3<T> v = axis / s;
+  return Quat<T>(s * T(0.5), v.x(), v.y(), v.z());
 }
 
 }  // namespace magstride

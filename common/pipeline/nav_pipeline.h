@@ -51,6 +51,7 @@ class NavPipeline {
   // The deferred T_c/C_c fit (RelPoseConfig::apply_delay_samples > 0 and
   // fit_in_step false): call from a context step() may preempt.
   bool run_pending_fit() { return corrector_.run_pending_fit(); }
+  bool fit_pending() const { return corrector_.fit_pending(); }
 
   const FootNavigator<T>& foot(int i) const { return feet_[i]; }
   FootNavigator<T>& mutable_foot(int i) { return feet_[i]; }

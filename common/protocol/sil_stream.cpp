@@ -126,7 +126,7 @@ PipelineConfig<float> sil_pipeline_config(const SilHeader& h) {
       Eigen::Vector3d(double(h.magnet_pos_left_body_m[0]), double(h.magnet_pos_left_body_m[1]), double(h.magnet_pos_left_body_m[2]));
   const Eigen::Vector3d axis = Eigen::Vector3d(double(h.magnet_axis_left_body[0]), double(h.magnet_axis_left_body[1]),
                                                double(h.magnet_axis_left_body[2])).normalized();
-  c.relpose.C_left_body_from_magnet = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), axis).toRotationMatrix();
+  c.relpose.C_left_body_from_magnet = quat_from_two_unit_vectors<double>(Eigen::Vector3d::UnitZ(), axis).toRotationMatrix();
   c.relpose.magnetometer_pos_right_body_m =
       Eigen::Vector3d(double(h.magnetometer_pos_right_body_m[0]), double(h.magnetometer_pos_right_body_m[1]),
                       double(h.magnetometer_pos_right_body_m[2]));

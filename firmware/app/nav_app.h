@@ -39,6 +39,7 @@ class NavApp {
   bool cycle();
   // Runs the deferred fit if one waits; true if it ran.
   bool background() { return pipeline_.run_pending_fit(); }
+  bool fit_pending() const { return pipeline_.fit_pending(); }
   // The port's timer saw a cycle start late (the previous one still running).
   void note_missed_deadline() { ++health_.missed_deadlines; }
   void set_fault(uint16_t flags) { health_.fault_flags = static_cast<uint16_t>(health_.fault_flags | flags); }

@@ -278,7 +278,7 @@ bool relpose_geometry_from_sidecar(const nlohmann::json& sc, RelPoseConfig<doubl
     const auto& mm = sc.at("magnetometer");
     cfg.magnet_pos_left_body_m = vec(mg.at("position_in_imu_body_m"));
     const Eigen::Vector3d axis = vec(mg.at("axis_in_imu_body")).normalized();
-    cfg.C_left_body_from_magnet = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), axis).toRotationMatrix();
+    cfg.C_left_body_from_magnet = quat_from_two_unit_vectors<double>(Eigen::Vector3d::UnitZ(), axis).toRotationMatrix();
     cfg.magnet_moment_Am2 = mg.at("moment_Am2").get<double>();
     cfg.magnetometer_pos_right_body_m = vec(mm.at("position_in_imu_body_m"));
   } catch (const nlohmann::json::exception& e) {

@@ -1,0 +1,32 @@
+// The few Cortex-M7 system registers the port touches (ARMv7-M ARM, B3.2).
+#pragma once
+
+#include <cstdint>
+
+namespace magstride::m7 {
+
+struct Reg32 {
+  uintptr_t addr;
+  uint32_t read() const { return *reinterpret_cast<volatile uint32_t*>(addr); }
+  void write(uint32_t v) const { *reinterpret_cast<volatile uint32_t*>(addr) = v; }
+};
+
+constexpr Reg32 kSysTickCtrl{0xE000E010u}, kSysTickLoad{0xE000E014u}, kSysTickVal{0xE000E018u};
+constexpr Reg32 kScbIcsr{0xE000ED04u}, kScbShcsr{0xE000ED24u}, kScbCfsr{0xE000ED28u}, kScbHfsr{0xE000ED2Cu};
+constexpr Reg32 kScbCcr{0xE000ED14u}, kScbCpacr{0xE000ED88u}, kScbShpr3{0xE000ED20u};
+constexpr uint32_t kIcsrPendStSet = 1u << 26;
+constexpr uint32_t kStackPaint = 0xDEADBEEFu;
+constexpr int kFaultExitCode = 3;
+
+inline void dsb_isb() { __asm__ volatile("dsb\n isb" ::: "memory"); }
+
+// CP10/CP11 full access (the FPU), the configurable faults as their own
+// handlers, and divide-by-zero as a fault rather than a silent 0.
+inline void enable_fpu_and_faults() {
+  kScbCpacr.write(kScbCpacr.read() | (0xFu << 20));
+  kScbShcsr.write(kScbShcsr.read() | (7u << 16));
+  kScbCcr.write(kScbCcr.read() | (1u << 4));
+  dsb_isb();
+}
+
+}  // namespace magstride::m7
