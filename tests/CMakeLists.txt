@@ -60,3 +60,10 @@ add_test(NAME calib_cli
   COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_calib_cli.py"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(calib_cli PROPERTIES TIMEOUT 600)
+
+# The firmware: the Cortex-M7 image in QEMU against the posix build, faults,
+# and the budgets' link-time facts (firmware issue).
+add_test(NAME firmware_qemu_matches_posix
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_firmware_sil.py"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(firmware_qemu_matches_posix PROPERTIES TIMEOUT 900)

@@ -41,3 +41,8 @@ target_link_libraries(magstride-bench-files PRIVATE magstride_eval)
 
 add_executable(magstride-bench-fit benchmarks/bench_fit.cpp)
 target_link_libraries(magstride-bench-fit PRIVATE magstride_common magstride_sim)
+
+# The instruction-counting QEMU plugin behind tools/budgets.
+add_library(insn_budget MODULE qemu-plugin/insn_budget.c)
+set_target_properties(insn_budget PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
+target_compile_options(insn_budget PRIVATE -Wall -Wextra -Werror)

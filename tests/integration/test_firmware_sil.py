@@ -1,0 +1,111 @@
+#!/usr/bin/env python3
+"""The firmware, same input, same output: a simulated walk through the
+Cortex-M7 image in QEMU (mps2-an500) and through the posix build. Frames must
+agree: same ids, times and sequence numbers, positions within 1 mm (one LSB of
+the frame: float results of newlib's and glibc's libm differ in the last bit
+now and then, and a rounding boundary turns that into 1 mm), and so the final
+positions. A fault in the image ends QEMU with status 3; the image
+links without heap or exception machinery (tools/budgets)."""
+import json
+import os
+import random
+import struct
+import subprocess
+import sys
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+REL = os.path.join(ROOT, "build", "release")
+ELF = os.path.join(ROOT, "build", "cortex-m7", "firmware", "ports", "cortex-m7", "magstride-fw-m7.elf")
+
+
+def frames(path):
+    out = []
+    for line in open(path):
+        t, iface, fr = line.split()
+        i, d = fr.split("#")
+        out.append((t, int(i, 16), bytes.fromhex(d)))
+    return out
+
+
+def qemu(elf, *args, cwd):
+    semi = "enable=on,target=native," + ",".join("arg=" + a for a in args)
+    return subprocess.run(["qemu-system-arm", "-M", "mps2-an500", "-nographic", "-monitor", "none", "-serial", "none",
+                           "-kernel", elf, "-semihosting-config", semi, "-icount", "shift=2,sleep=off"],
+                          cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=600)
+
+
+def main():
+    failures = 0
+
+    def check(cond, what, detail=""):
+        nonlocal failures
+        print(("ok   " if cond else "FAIL ") + what + ("" if cond else "  " + str(detail)[-1500:]))
+        failures += 0 if cond else 1
+
+    subprocess.run(["cmake", "--build", "--preset", "cortex-m7"], cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+    seed = random.Random().randint(1, 10000)  # a different walk every run; printed to reproduce
+    print(f"seed {seed}")
+    with tempfile.TemporaryDirectory() as tmp:
+        csv, stream = os.path.join(tmp, "walk.csv"), os.path.join(tmp, "walk.bin")
+        subprocess.run([os.path.join(REL, "tools", "magstride-sim"), "--scenario", "straight59", "--seed", str(seed),
+                        "-o", csv, "--quiet"], check=True)
+        subprocess.run([os.path.join(REL, "tools", "magstride-sil-pack"), csv, "-o", stream], check=True,
+                       stderr=subprocess.DEVNULL)
+        r = qemu(ELF, "walk.bin", "m7.log", cwd=tmp)
+        check(r.returncode == 0, "the image runs the 59 m walk in QEMU and exits 0", r.stdout)
+        p = subprocess.run([os.path.join(REL, "firmware", "magstride-fw-posix"), "--input", stream, "--output",
+                            os.path.join(tmp, "posix.log")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        check(p.returncode == 0, "the posix build runs it", p.stderr)
+        a, b = frames(os.path.join(tmp, "m7.log")), frames(os.path.join(tmp, "posix.log"))
+        check(len(a) == len(b) and len(a) > 2000, f"same number of frames ({len(a)} vs {len(b)})")
+        same_meta = all(x[0] == y[0] and x[1] == y[1] for x, y in zip(a, b))
+        check(same_meta, "same ids and timestamps")
+        worst, differing, meta_ok = 0, 0, True
+        for x, y in zip(a, b):
+            if x[2] == y[2]:
+                continue
+            differing += 1
+            if x[1] in (0x100, 0x101):
+                worst = max(worst, max(abs(u - v) for u, v in zip(struct.unpack("<ii", x[2]), struct.unpack("<ii", y[2]))))
+            elif x[1] in (0x110, 0x111):
+                xa, ya = struct.unpack("<ihBB", x[2]), struct.unpack("<ihBB", y[2])
+                worst = max(worst, abs(xa[0] - ya[0]), abs(xa[1] - ya[1]))
+                meta_ok = meta_ok and xa[2:] == ya[2:]
+            else:
+                meta_ok = False  # health frames must be identical
+        check(meta_ok, "sequence numbers, flags and health frames agree")
+        print(f"     {differing} of {len(a)} frames differ, by at most {worst} LSB (mm / mrad)")
+        check(worst <= 1, f"positions within 1 mm, yaw within 1 mrad (worst {worst})")
+        last = lambda fr, i: [f for f in fr if f[1] == i][-1]
+        for i in (0x100, 0x101):
+            xy = struct.unpack("<ii", last(a, i)[2])
+            d = max(abs(u - v) for u, v in zip(xy, struct.unpack("<ii", last(b, i)[2])))
+            check(d <= 1, f"final position 0x{i:x} the same ({xy[0]} mm, {xy[1]} mm; differs by {d} mm)")
+            check(55000 < xy[0] < 63000 or 55000 < abs(complex(*xy)) < 63000, "and about 59 m from the start", xy)
+
+        r = qemu(ELF, "walk.bin", "fault.log", "fault", cwd=tmp)
+        check(r.returncode == 3 and "FAULT BusFault" in r.stdout, "a fault ends the run with status 3 and a report",
+              (r.returncode, r.stdout))
+        r = qemu(ELF, "missing.bin", "x.log", cwd=tmp)
+        check(r.returncode == 1 and "cannot open" in r.stdout, "a missing input is an error", (r.returncode, r.stdout))
+        open(os.path.join(tmp, "bad.bin"), "wb").write(b"NOPE" + bytes(100))
+        r = qemu(ELF, "bad.bin", "x.log", cwd=tmp)
+        check(r.returncode == 1 and "bad header" in r.stdout, "a bad stream is refused", (r.returncode, r.stdout))
+
+    b = subprocess.run([os.path.join(ROOT, "tools", "budgets"), "--json"], cwd=ROOT, stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True)
+    check(b.returncode == 0, "tools/budgets --json runs", b.stderr)
+    j = json.loads(b.stdout)
+    keys = ["flash_bytes", "static_ram_bytes", "heap_symbols", "stack_peak_bytes", "insn_per_sample",
+            "fit_worst_insn", "cpu_load_pct_216mhz_400hz"]
+    check(all(k in j for k in keys), "budgets JSON has every key")
+    check(j["heap_symbols"] == [], "no heap or exception symbols in the image", j["heap_symbols"])
+    check(j["flash_bytes"] <= 256 * 1024 and j["static_ram_bytes"] <= 64 * 1024, "flash <= 256 KiB, RAM <= 64 KiB",
+          (j["flash_bytes"], j["static_ram_bytes"]))
+    print(f"firmware_sil: {failures} failed")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
