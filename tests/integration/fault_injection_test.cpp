@@ -1,0 +1,179 @@
+// Fault injection through the emulators: the firmware app reads a simulated
+// 59 m walk through the real drivers, and each fault must raise the right
+// flag, never crash, and leave the navigation working.
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <iterator>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "common/protocol/sil_stream.h"
+#include "firmware/app/nav_app.h"
+#include "firmware/app/sensor_io.h"
+#include "firmware/drivers/emul/adis16470_emul.h"
+#include "firmware/drivers/emul/lis3mdl_emul.h"
+#include "tests/support/simulate.h"
+
+namespace magstride {
+namespace {
+
+struct Walk {
+  SilHeader header;
+  std::vector<PipelineInput<float>> samples;
+};
+
+const Walk& walk() {
+  static Walk w = [] {
+    Walk out;
+    const int seed = 1 + static_cast<int>(std::random_device()() % 1000);
+    std::printf("fault injection walk: straight59 seed %d\n", seed);
+    const std::string csv = testing::simulate("straight59", seed);
+    const std::string bin = csv + ".bin";
+    const std::string cmd = std::string(MAGSTRIDE_SILPACK_EXE) + " " + csv + " -o " + bin + " 2>/dev/null";
+    EXPECT_EQ(std::system(cmd.c_str()), 0);
+    std::ifstream f(bin, std::ios::binary);
+    const std::vector<uint8_t> d((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    EXPECT_TRUE(decode_sil_header(d.data(), d.size(), out.header));
+    for (size_t off = SilHeader::kBytes; off + SilHeader::kRecordBytes <= d.size(); off += SilHeader::kRecordBytes) {
+      PipelineInput<float> in;
+      EXPECT_TRUE(decode_sil_record(d.data() + off, in));
+      out.samples.push_back(in);
+    }
+    return out;
+  }();
+  return w;
+}
+
+struct Rig {
+  emul::Adis16470Emul left_e, right_e;
+  emul::Lis3mdlEmul mag_e;
+  Adis16470 left{left_e}, right{right_e};
+  Lis3mdl mag{mag_e};
+  SensorIo io{left, right, mag, 2500, nullptr};
+  std::unique_ptr<NavApp> app;
+};
+
+struct Outcome {
+  uint16_t flags = 0;
+  uint32_t fits_applied = 0;
+  Vec3<float> end[2];
+  bool aligned[2] = {false, false};
+};
+
+// hook(k, rig) runs before sample k reaches the emulators.
+Outcome run(const std::function<void(size_t, Rig&)>& hook) {
+  const Walk& w = walk();
+  Rig rig;
+  PipelineConfig<float> cfg = sil_pipeline_config(w.header);
+  cfg.relpose.fit_in_step = false;
+  rig.app = std::make_unique<NavApp>(cfg, AppOptions(), &rig.io);
+  // The parts report their first sample before init ends.
+  const float zero[3] = {0, 0, 0};
+  rig.left_e.set_sample(zero, zero);
+  rig.right_e.set_sample(zero, zero);
+  EXPECT_EQ(rig.io.init(4), 0);
+  for (size_t k = 0; k < w.samples.size(); ++k) {
+    const PipelineInput<float>& s = w.samples[k];
+    if (hook) hook(k, rig);
+    float a[3], g[3];
+    for (int f = 0; f < 2; ++f) {
+      for (int i = 0; i < 3; ++i) a[i] = s.imu[f].accel_b_mps2(i), g[i] = s.imu[f].gyro_b_radps(i);
+      (f == 0 ? rig.left_e : rig.right_e).set_sample(a, g);
+    }
+    if (s.mag_valid) {
+      float b[3] = {s.mag_uT.x(), s.mag_uT.y(), s.mag_uT.z()};
+      rig.mag_e.set_field(b);
+    }
+    EXPECT_TRUE(rig.app->cycle());
+    rig.app->background();
+  }
+  rig.io.end_input();
+  EXPECT_FALSE(rig.app->cycle());
+  Outcome o;
+  o.flags = rig.app->health().fault_flags;
+  o.fits_applied = rig.app->health().fits_applied;
+  for (int f = 0; f < 2; ++f) {
+    o.end[f] = rig.app->pipeline().foot(f).state().pos_n_m;
+    o.aligned[f] = rig.app->pipeline().foot(f).aligned();
+  }
+  return o;
+}
+
+const Outcome& baseline() {
+  static Outcome b = run(nullptr);
+  return b;
+}
+
+float end_shift(const Outcome& o, int f) { return (o.end[f] - baseline().end[f]).norm(); }
+
+TEST(FaultInjection, CleanRunThroughTheDriversWalksTheRoute) {
+  const Outcome& b = baseline();
+  EXPECT_EQ(b.flags, 0);
+  EXPECT_GT(b.fits_applied, 20u);
+  for (int f = 0; f < 2; ++f) EXPECT_NEAR(std::hypot(b.end[f].x(), b.end[f].y()), 59.f, 2.f);
+}
+
+TEST(FaultInjection, SpiReadErrorsAreFlaggedAndCostNothing) {
+  const Outcome o = run([](size_t k, Rig& r) {
+    if (k % 997 == 500) r.right_e.fail_next_transfers(1);
+    if (k % 1201 == 700) r.left_e.fail_next_transfers(1);
+  });
+  EXPECT_TRUE(o.flags & kFaultImuRight);
+  EXPECT_TRUE(o.flags & kFaultImuLeft);
+  EXPECT_FALSE(o.flags & kFaultStuckSensor);
+  for (int f = 0; f < 2; ++f) EXPECT_LT(end_shift(o, f), 0.05f) << "foot " << f;
+}
+
+TEST(FaultInjection, AStuckSensorIsFlagged) {
+  const Outcome o = run([](size_t k, Rig& r) {
+    if (k == 8000) r.right_e.set_stuck(true);
+    if (k == 8012) r.right_e.set_stuck(false);  // 30 ms frozen
+  });
+  EXPECT_TRUE(o.flags & kFaultStuckSensor);
+  for (int f = 0; f < 2; ++f) EXPECT_LT(end_shift(o, f), 0.25f) << "foot " << f;
+}
+
+TEST(FaultInjection, ASaturatedMagnetometerIsFlaggedAndKeptFromTheFit) {
+  const Outcome o = run([](size_t k, Rig& r) {
+    (void)r;
+    (void)k;
+  });
+  // Saturate by putting a strong field on for 2 s: the emulator clips, the
+  // driver flags, the app withholds the samples.
+  const Outcome s = [] {
+    Rig* rig_ptr = nullptr;
+    (void)rig_ptr;
+    return run([](size_t k, Rig& r) {
+      if (k >= 6000 && k < 6800) {
+        const float huge[3] = {0.f, 0.f, 3000.f};
+        r.mag_e.set_field(huge);
+      }
+    });
+  }();
+  EXPECT_EQ(o.flags, 0);
+  EXPECT_TRUE(s.flags & kFaultMagSaturated);
+  EXPECT_GT(s.fits_applied, 10u);  // the fit goes on around the saturated stretch
+  for (int f = 0; f < 2; ++f) EXPECT_LT(end_shift(s, f), 0.3f) << "foot " << f;
+}
+
+TEST(FaultInjection, RemoteImuLostForOneSecondIsFlaggedAndNothingCrashes) {
+  const Outcome o = run([](size_t k, Rig& r) {
+    if (k == 9000) r.left_e.set_link(false);
+    if (k == 9400) r.left_e.set_link(true);
+  });
+  EXPECT_TRUE(o.flags & kFaultImuLeft);
+  EXPECT_TRUE(o.aligned[0] && o.aligned[1]);
+  EXPECT_TRUE(o.end[0].allFinite() && o.end[1].allFinite());
+  // The right foot never lost its IMU: it must not be dragged along.
+  EXPECT_LT(end_shift(o, 1), 0.3f);
+  std::printf("remote IMU lost 1 s: left foot ends %.3f m from the clean run, right %.3f m\n", double(end_shift(o, 0)),
+              double(end_shift(o, 1)));
+}
+
+}  // namespace
+}  // namespace magstride
