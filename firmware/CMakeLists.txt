@@ -3,19 +3,20 @@ add_library(magstride_drivers STATIC drivers/adis16470.cpp drivers/lis3mdl.cpp)
 target_include_directories(magstride_drivers PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(magstride_drivers PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-exceptions -fno-rtti)
 
-add_library(magstride_app STATIC app/nav_app.cpp app/sensor_io.cpp)
+# The emulators are the sensors of software in the loop (posix and QEMU) and
+# of the host tests; the boot's image links the drivers alone.
+add_library(magstride_emul STATIC drivers/emul/adis16470_emul.cpp drivers/emul/lis3mdl_emul.cpp)
+target_link_libraries(magstride_emul PUBLIC magstride_drivers)
+target_compile_options(magstride_emul PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-exceptions -fno-rtti)
+
+add_library(magstride_app STATIC app/nav_app.cpp app/sensor_io.cpp app/sil_source.cpp)
 target_include_directories(magstride_app PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(magstride_app PUBLIC magstride_common magstride_drivers)
+target_link_libraries(magstride_app PUBLIC magstride_common magstride_drivers magstride_emul)
 target_compile_options(magstride_app PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-exceptions -fno-rtti)
 
 if(MAGSTRIDE_TARGET)
   add_subdirectory(ports/cortex-m7)
 else()
-  # Register-level emulators of the parts, for host tests only.
-  add_library(magstride_emul STATIC drivers/emul/adis16470_emul.cpp drivers/emul/lis3mdl_emul.cpp)
-  target_link_libraries(magstride_emul PUBLIC magstride_drivers)
-  target_compile_options(magstride_emul PRIVATE -Wall -Wextra -Werror)
-
   add_executable(magstride-fw-posix ports/posix/main.cpp)
   target_link_libraries(magstride-fw-posix PRIVATE magstride_app)
   target_compile_options(magstride-fw-posix PRIVATE -Wall -Wextra -Werror)

@@ -130,6 +130,27 @@ FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) 
     }
   }
 
+  if (gap_pending_ && sample.time_us > gap_after_us_) {
+    gap_pending_ = false;
+    ++counters_.gaps;
+    state_.pos_n_m += gap_shift_m_;
+    state_.vel_n_mps.setZero();
+    const Quat<T> turn(Eigen::AngleAxis<T>(gap_dyaw_rad_, Vec3<T>::UnitZ()));
+    state_.q_nav_from_body = (turn * state_.q_nav_from_body).normalized();
+    using F = ErrorStateFilter<T>;
+    auto& P = filter_.covariance();
+    // Half a stride of position, walking speed, a few degrees of heading.
+    const T sp = T(0.4), sv = T(1.5), sy = T(0.05);
+    for (int i = 0; i < 3; ++i) {
+      P(F::kPos + i, F::kPos + i) += sp * sp;
+      P(F::kVel + i, F::kVel + i) += sv * sv;
+    }
+    P(F::kAtt + 2, F::kAtt + 2) += sy * sy;
+    prev_ = sample;
+    out.state = state_;
+    out.aligned = true;
+    return out;
+  }
   const T dt_s = T(sample.time_us - prev_.time_us) * T(1e-6);
   const Vec3<T> f_n = strapdown_.propagate(state_, prev_, sample, dt_s);
   filter_.predict(f_n, state_.q_nav_from_body, dt_s);
@@ -144,6 +165,14 @@ FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) 
   out.state = state_;
   out.aligned = true;
   return out;
+}
+
+template <typename T>
+void FootNavigator<T>::note_gap(const Vec3<T>& shift_m, T dyaw_rad) {
+  gap_pending_ = true;
+  gap_after_us_ = last_input_us_;
+  gap_shift_m_ = shift_m;
+  gap_dyaw_rad_ = dyaw_rad;
 }
 
 template class FootNavigator<float>;

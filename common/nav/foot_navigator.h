@@ -54,6 +54,7 @@ struct FootOutput {
 
 struct FootCounters {
   uint32_t samples = 0;
+  uint32_t gaps = 0;  // IMU outages restarted across (note_gap)
   uint32_t zero_dt = 0;      // repeated timestamps: sample skipped
   uint32_t negative_dt = 0;  // time going backwards: sample skipped
   uint32_t zupts = 0;
@@ -71,6 +72,15 @@ class FootNavigator {
   FootOutput<T> step(const ImuSample<T>& sample, bool still_override);
   // Samples between the newest input and the sample an output is about.
   int delay() const { return delay_; }
+
+  // The IMU was lost (a link outage) after the last sample given; the next
+  // one comes after the gap. Nothing is integrated across it: the foot
+  // restarts at rest, moved by `shift_m` (the caller's best guess of how far
+  // it went, e.g. the other foot's displacement meanwhile), with its
+  // position, velocity and heading uncertainty opened up to match.
+  // dyaw_rad turns its heading likewise (the other foot's turn meanwhile,
+  // relative to the two feet's last common stance).
+  void note_gap(const Vec3<T>& shift_m, T dyaw_rad);
 
   const NavState<T>& state() const { return state_; }
   NavState<T>& mutable_state() { return state_; }
@@ -99,6 +109,10 @@ class FootNavigator {
   FootOutput<T> last_out_;
   ImuSample<T> prev_;
   bool aligned_ = false;
+  bool gap_pending_ = false;
+  int64_t gap_after_us_ = 0;
+  Vec3<T> gap_shift_m_ = Vec3<T>::Zero();
+  T gap_dyaw_rad_ = T(0);
   // Alignment accumulators, in T: sums of up to a few thousand samples of
   // O(10) values keep ~1e-6 relative precision in float, enough for tilt.
   Vec3<T> align_accel_sum_ = Vec3<T>::Zero();

@@ -32,6 +32,10 @@ struct PipelineInput {
   // The magnetometer (right boot), sensor axes; only when mag_valid.
   Vec3<T> mag_uT = Vec3<T>::Zero();
   bool mag_valid = false;
+  // false: no sample from this foot's IMU this cycle (link lost). The foot
+  // is not stepped; when it returns it restarts across the gap, moved by the
+  // other foot's displacement meanwhile (FootNavigator::note_gap).
+  bool imu_valid[kFootCount] = {true, true};
 };
 
 template <typename T>
@@ -66,6 +70,13 @@ class NavPipeline {
   Vec3<T> mag_fifo_[ZeroVelocityDetector<T>::kMaxWindow];
   bool mag_valid_fifo_[ZeroVelocityDetector<T>::kMaxWindow] = {};
   int mag_head_ = 0;
+  bool in_gap_[kFootCount] = {false, false};
+  Vec3<T> gap_other_start_m_[kFootCount] = {Vec3<T>::Zero(), Vec3<T>::Zero()};
+  // Heading of each foot at its last stance, and of the left relative to the
+  // right at their last common stance: what a foot back from a gap turns to.
+  T stance_yaw_[kFootCount] = {T(0), T(0)};
+  T rel_yaw_left_right_ = T(0);
+  bool have_rel_yaw_ = false;
 };
 
 extern template class NavPipeline<float>;

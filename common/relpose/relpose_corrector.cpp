@@ -141,12 +141,14 @@ template <typename T>
 void RelPoseCorrector<T>::finish(FootNavigator<T>& left, const RelPoseFitResult<T>& r,
                                  RelPoseFitResult<T>* result) {
   ++counters_.fits;
+  if (reacquire_fits_ > 0) --reacquire_fits_;
   ++counters_.by_status[static_cast<int>(r.status) % 5];
   if (r.status == FitStatus::kOk) {
     const Vec3<T> lever = left.state().pos_n_m - r.pivot_n_m;
     const Vec3<T> move =
         quat_from_rotvec(r.rot_c_rad).toRotationMatrix() * lever + r.T_c_m - lever;
-    if (move.norm() > config_.max_correction_m || r.rot_c_rad.norm() > config_.max_correction_rad) {
+    const T limit = reacquire_fits_ > 0 ? config_.reacquire_correction_m : config_.max_correction_m;
+    if (move.norm() > limit || r.rot_c_rad.norm() > config_.max_correction_rad) {
       ++counters_.rejected_size;
     } else {
       apply(left, r);

@@ -59,6 +59,7 @@ struct RelPoseConfig {
   // believed, whatever the fit's covariance says (both modes).
   T max_correction_m = T(0.10);
   T max_correction_rad = T(0.15);
+  T reacquire_correction_m = T(0.6);
   // 0: fit and apply at the stance end, in the step. > 0: see "Scheduling".
   int apply_delay_samples = 0;
   bool fit_in_step = true;  // with a delay: run the fit inside step() anyway
@@ -90,6 +91,10 @@ class RelPoseCorrector {
   bool run_pending_fit();
   bool fit_pending() const { return handoff_.load(std::memory_order_acquire) == kQueued; }
 
+  // A foot lost its IMU: the next few fits may move it by up to
+  // reacquire_correction_m (the size gate would refuse what the gap did).
+  void note_gap() { reacquire_fits_ = 3; }
+
   bool merged() const { return merged_; }
   const RelPoseCounters& counters() const { return counters_; }
 
@@ -110,6 +115,7 @@ class RelPoseCorrector {
   RelPoseFitResult<T> pending_result_;
   std::atomic<uint8_t> handoff_{kIdle};
   int32_t due_in_ = -1;  // steps until the pending correction is applied
+  int reacquire_fits_ = 0;
 };
 
 extern template class RelPoseCorrector<float>;

@@ -21,6 +21,7 @@ bool SensorIo::read_sample(PipelineInput<float>& in, uint16_t* faults) {
     const uint16_t flag = f == kLeftFoot ? kFaultImuLeft : kFaultImuRight;
     if (s == SensorStatus::kOk) {
       stale_run_[f] = 0;
+      fail_run_[f] = 0;
       last_[f].accel_b_mps2 = Vec3<float>(r.accel_mps2[0], r.accel_mps2[1], r.accel_mps2[2]);
       last_[f].gyro_b_radps = Vec3<float>(r.gyro_radps[0], r.gyro_radps[1], r.gyro_radps[2]);
       have_last_[f] = true;
@@ -31,7 +32,9 @@ bool SensorIo::read_sample(PipelineInput<float>& in, uint16_t* faults) {
         *faults = static_cast<uint16_t>(*faults | flag);
       }
       ++held_[f];
+      ++fail_run_[f];
     }
+    in.imu_valid[f] = have_last_[f] && fail_run_[f] < kLostCycles;
     in.imu[f] = last_[f];  // the fresh sample, or the last good one held
     in.imu[f].time_us = in.time_us;
   }

@@ -8,6 +8,8 @@
 //     the foot gets its last good sample again (hold), so one lost sample
 //     costs 2.5 ms of stale data, not a hole in the timeline
 //   DATA_CNTR stops for kStuckCycles cycles               kFaultStuckSensor (and hold)
+//   kLostCycles failures in a row (the remote boot's link)  the foot's sample is
+//     marked invalid until reads succeed again (NavPipeline restarts it then)
 //   the magnetometer fails                                kFaultMag, no sample this cycle
 //   a magnetometer axis at full scale                     kFaultMagSaturated, the sample
 //     is withheld from the fit (the magnet too close: the dipole model is wrong there)
@@ -33,6 +35,9 @@ class FrameSink {
 class SensorIo : public AppIo {
  public:
   static constexpr int kStuckCycles = 4;
+  // Consecutive failed reads after which the IMU counts as lost: the pipeline
+  // stops the foot instead of holding a sample that no longer describes it.
+  static constexpr int kLostCycles = 8;
 
   SensorIo(Adis16470& left, Adis16470& right, Lis3mdl& mag, uint32_t period_us, FrameSink* sink)
       : imu_{&left, &right}, mag_(mag), period_us_(period_us), sink_(sink) {}
@@ -58,6 +63,7 @@ class SensorIo : public AppIo {
   bool have_last_[2] = {false, false};
   ImuSample<float> last_[2];
   int stale_run_[2] = {0, 0};
+  int fail_run_[2] = {0, 0};
   uint32_t held_[2] = {0, 0};
 };
 

@@ -1,8 +1,9 @@
 // The Cortex-M7 image: SysTick at the sample rate drives NavApp::cycle() in
 // its interrupt; thread mode runs the deferred T_c/C_c fit and sleeps
-// otherwise, so the fit never delays a sample. In QEMU (mps2-an500) the
-// sensors are the SIL stream read by semihosting, and the frames go to a
-// candump log the same way; on the boot, the drivers take their place.
+// otherwise, so the fit never delays a sample. In QEMU (mps2-an500) the SIL
+// stream, read by semihosting, feeds the register-level emulators that the
+// real drivers then read (SilSensorSource); the frames go to a candump log
+// the same way. On the boot, the SPI peripheral replaces the emulators.
 //
 // Semihosting command line (qemu -semihosting-config enable=on,arg=INPUT.bin,
 // arg=OUTPUT.log[,arg=fault]):
@@ -13,6 +14,7 @@
 
 #include "common/protocol/sil_stream.h"
 #include "firmware/app/nav_app.h"
+#include "firmware/app/sil_source.h"
 #include "firmware/ports/cortex-m7/cortex_m7.h"
 #include "firmware/ports/cortex-m7/semihosting.h"
 
@@ -32,31 +34,28 @@ namespace {
 
 constexpr uint32_t kSysTickHz = 25000000u;  // mps2's SYSCLK; the boot: its core clock
 
-class SemihostIo : public AppIo {
+class SemihostReader : public ByteReader {
  public:
-  int in_fd = -1, out_fd = -1;
+  int fd = -1;
+  size_t read(void* buf, size_t n) override { return semihost::read(fd, buf, n); }
+};
+
+class SemihostSink : public FrameSink {
+ public:
+  int fd = -1;
   uint32_t frames = 0;
   bool io_error = false;
-  bool read_sample(PipelineInput<float>& s, uint16_t* faults) override {
-    uint8_t rec[SilHeader::kRecordBytes];
-    const size_t n = semihost::read(in_fd, rec, sizeof rec);
-    if (n == 0) return false;
-    if (n != sizeof rec || !decode_sil_record(rec, s)) {
-      *faults = static_cast<uint16_t>(*faults | kFaultInput);
-      io_error = true;
-      return false;
-    }
-    return true;
-  }
-  void send_frame(const CanFrame& f, int64_t time_us) override {
+  void send(const CanFrame& f, int64_t time_us) override {
     char line[128];
     const size_t n = format_candump_line(f, time_us, "can0", line, sizeof line);
-    if (semihost::write(out_fd, line, n) != n) io_error = true;
+    if (semihost::write(fd, line, n) != n) io_error = true;
     ++frames;
   }
 };
 
-SemihostIo g_io;
+SemihostReader g_reader;
+SemihostSink g_sink;
+alignas(SilSensorSource) unsigned char g_source_storage[sizeof(SilSensorSource)];
 alignas(NavApp) unsigned char g_app_storage[sizeof(NavApp)];
 NavApp* g_app = nullptr;
 volatile bool g_done = false;
@@ -120,21 +119,24 @@ extern "C" int magstride_main() {
     semihost::write0("magstride-fw-m7: usage: INPUT.bin OUTPUT.log [fault]\n");
     return 2;
   }
-  g_io.in_fd = semihost::open(args[a0], 1);
-  g_io.out_fd = semihost::open(args[a0 + 1], 5);
-  if (g_io.in_fd < 0 || g_io.out_fd < 0) {
+  g_reader.fd = semihost::open(args[a0], 1);
+  g_sink.fd = semihost::open(args[a0 + 1], 5);
+  if (g_reader.fd < 0 || g_sink.fd < 0) {
     semihost::write0("magstride-fw-m7: cannot open the input or the output\n");
     return 1;
   }
   uint8_t hb[SilHeader::kBytes];
   SilHeader h;
-  if (semihost::read(g_io.in_fd, hb, sizeof hb) != sizeof hb || !decode_sil_header(hb, sizeof hb, h)) {
+  if (semihost::read(g_reader.fd, hb, sizeof hb) != sizeof hb || !decode_sil_header(hb, sizeof hb, h)) {
     semihost::write0("magstride-fw-m7: not a SIL stream (bad header)\n");
     return 1;
   }
   PipelineConfig<float> cfg = sil_pipeline_config(h);
   cfg.relpose.fit_in_step = false;  // thread mode runs it (below)
-  g_app = new (g_app_storage) NavApp(cfg, AppOptions(), &g_io);
+  auto* source = new (g_source_storage)
+      SilSensorSource(&g_reader, static_cast<uint32_t>(1e6f / h.rate_hz + 0.5f), &g_sink);
+  g_app = new (g_app_storage) NavApp(cfg, AppOptions(), source);
+  g_app->set_fault(source->init());
 
   const bool inject_fault = argc - a0 >= 3 && args[a0 + 2][0] == 'f';
   // SysTick at the stream's rate, highest priority; thread mode is below it.
@@ -158,15 +160,15 @@ extern "C" int magstride_main() {
     }
   }
   m7::kSysTickCtrl.write(0);
-  semihost::close(g_io.in_fd);
-  semihost::close(g_io.out_fd);
+  semihost::close(g_reader.fd);
+  semihost::close(g_sink.fd);
 
   char line[256];
   char* p = line;
   p = append(p, "magstride-fw-m7: samples ");
   p = append_int(p, g_app->samples());
   p = append(p, ", frames ");
-  p = append_int(p, g_io.frames);
+  p = append_int(p, g_sink.frames);
   p = append(p, ", fits ");
   p = append_int(p, fits);
   p = append(p, " (applied ");
@@ -185,5 +187,5 @@ extern "C" int magstride_main() {
   }
   *p = '\0';
   semihost::write0(line);
-  return g_io.io_error ? 1 : 0;
+  return (g_sink.io_error || source->stream_error()) ? 1 : 0;
 }

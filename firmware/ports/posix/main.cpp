@@ -18,6 +18,7 @@
 
 #include "common/protocol/sil_stream.h"
 #include "firmware/app/nav_app.h"
+#include "firmware/app/sil_source.h"
 
 using namespace magstride;
 
@@ -41,26 +42,19 @@ writes its CAN frames as a candump log (can-utils `candump -l` format).
   std::exit(code);
 }
 
-class PosixIo : public AppIo {
+class FileReader : public ByteReader {
  public:
-  PosixIo(FILE* in, FILE* log, const std::string& iface, int can_fd) : in_(in), log_(log), iface_(iface), can_fd_(can_fd) {}
-  bool read_sample(PipelineInput<float>& s, uint16_t* faults) override {
-    uint8_t rec[SilHeader::kRecordBytes];
-    const size_t n = std::fread(rec, 1, sizeof rec, in_);
-    if (n == 0) return false;
-    if (n != sizeof rec) {
-      *faults = static_cast<uint16_t>(*faults | kFaultInput);
-      truncated_ = true;
-      return false;
-    }
-    if (!decode_sil_record(rec, s)) {
-      *faults = static_cast<uint16_t>(*faults | kFaultInput);
-      ++bad_records_;
-      return false;
-    }
-    return true;
-  }
-  void send_frame(const CanFrame& f, int64_t time_us) override {
+  explicit FileReader(FILE* f) : f_(f) {}
+  size_t read(void* buf, size_t n) override { return std::fread(buf, 1, n, f_); }
+
+ private:
+  FILE* f_;
+};
+
+class LogSink : public FrameSink {
+ public:
+  LogSink(FILE* log, const std::string& iface, int can_fd) : log_(log), iface_(iface), can_fd_(can_fd) {}
+  void send(const CanFrame& f, int64_t time_us) override {
     char line[128];
     const size_t n = format_candump_line(f, time_us, iface_.c_str(), line, sizeof line);
     if (log_ && std::fwrite(line, 1, n, log_) != n) write_error_ = true;
@@ -74,11 +68,10 @@ class PosixIo : public AppIo {
     }
     ++frames_;
   }
-  bool truncated_ = false, write_error_ = false;
-  unsigned bad_records_ = 0, can_errors_ = 0, frames_ = 0;
+  bool write_error_ = false;
+  unsigned can_errors_ = 0, frames_ = 0;
 
  private:
-  FILE* in_;
   FILE* log_;
   std::string iface_;
   int can_fd_;
@@ -136,14 +129,17 @@ int main(int argc, char** argv) {
   if (!tmp.empty() && !log) die(tmp + ": cannot open (" + std::strerror(errno) + ")", 1);
   const int can_fd = socketcan.empty() ? -1 : open_socketcan(socketcan);
 
-  PosixIo io(in, log, iface, can_fd);
+  FileReader reader(in);
+  LogSink sink(log, iface, can_fd);
+  static SilSensorSource source(&reader, static_cast<uint32_t>(1e6f / h.rate_hz + 0.5f), &sink);
   PipelineConfig<float> cfg = sil_pipeline_config(h);
   cfg.relpose.fit_in_step = false;  // background() runs it, as on the MCU
-  NavApp* app = new (g_app_storage) NavApp(cfg, AppOptions(), &io);
+  NavApp* app = new (g_app_storage) NavApp(cfg, AppOptions(), &source);
+  app->set_fault(source.init());
   while (app->cycle()) app->background();
   std::fclose(in);
   if (can_fd >= 0) ::close(can_fd);
-  bool ok = !io.truncated_ && io.bad_records_ == 0 && !io.write_error_;
+  bool ok = !source.stream_error() && !sink.write_error_;
   if (log && log != stdout) {
     ok = (std::fclose(log) == 0) && ok;
     if (ok && std::rename(tmp.c_str(), output.c_str()) != 0) ok = false;
@@ -155,7 +151,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "magstride-fw-posix: %u samples, %u frames, fits applied %u, late %u; end left [%.4f %.4f %.4f] "
                  "right [%.4f %.4f %.4f] m%s\n",
-                 app->samples(), io.frames_, app->health().fits_applied, app->health().late_fits, double(L.x()),
+                 app->samples(), sink.frames_, app->health().fits_applied, app->health().late_fits, double(L.x()),
                  double(L.y()), double(L.z()), double(R.x()), double(R.y()), double(R.z()),
                  ok ? "" : " (INPUT OR OUTPUT ERROR)");
   }
