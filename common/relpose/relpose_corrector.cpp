@@ -34,6 +34,10 @@ void RelPoseCorrector<T>::merge_frames(FootNavigator<T>& left, const FootNavigat
   P.col(F::kAtt + 2).setZero();
   P(F::kAtt + 2, F::kAtt + 2) = sy * sy;
   merged_ = true;
+  // The donning pose is a guess: the first fits may move the foot further
+  // than one step's drift (measured: seed 962 of straight59 lost lock for the
+  // whole walk when its first, 12 cm correction met the 10 cm gate).
+  reacquire_fits_ = 3;
 }
 
 template <typename T>
@@ -49,7 +53,7 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, const RelPoseFitResult<T
     // attitude only that heading part of C_c (docs/relpose-fit.md).
     const Vec3<T> yaw_only(T(0), T(0), r.rot_c_rad.z());
     const Mat3<T> Cz = quat_from_rotvec(yaw_only).toRotationMatrix();
-    L.pos_n_m = r.pivot_n_m + Cz * (L.pos_n_m - r.pivot_n_m) + r.T_c_m;
+    L.pos_n_m += r.pivot_n_m + Cz * (lever_pos_m_ - r.pivot_n_m) + r.T_c_m - lever_pos_m_;
     L.vel_n_mps = Cz * L.vel_n_mps;
     L.q_nav_from_body = (quat_from_rotvec(yaw_only) * L.q_nav_from_body).normalized();
     ++counters_.applied;
@@ -58,7 +62,7 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, const RelPoseFitResult<T
   // Fused: the implied error of the left IMU's pose now, and its covariance
   // through d(dp) = dT - [(p - pivot) x] dtheta.
   Eigen::Matrix<T, 6, 1> z;
-  const Vec3<T> lever = L.pos_n_m - r.pivot_n_m;
+  const Vec3<T> lever = lever_pos_m_ - r.pivot_n_m;
   z.template head<3>() = C * lever + r.T_c_m - lever;
   z.template tail<3>() = r.rot_c_rad;
   Eigen::Matrix<T, 6, 6> G = Eigen::Matrix<T, 6, 6>::Identity();
@@ -100,6 +104,10 @@ bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
     if (due_in_ > 0 && --due_in_ == 0) {
       due_in_ = -1;
       if (handoff_.load(std::memory_order_acquire) == kDone) {
+        // The error the fit measured is the one at the stance end: the
+        // lever of its rotation is where the foot was then (the foot's own
+        // drift over the delay is small next to the fit's uncertainty).
+        lever_pos_m_ = pending_left_pos_m_;
         finish(left, pending_result_, result);
         ran = true;
       } else {
@@ -117,6 +125,7 @@ bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
     }
     pending_ = segment_;
     segment_.clear();
+    pending_left_pos_m_ = left.state().pos_n_m;
     due_in_ = config_.apply_delay_samples;
     handoff_.store(kQueued, std::memory_order_release);
     if (config_.fit_in_step) run_pending_fit();
@@ -125,6 +134,7 @@ bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
   if (oR.event != StanceEvent::kStanceEnd) return false;
   const RelPoseFitResult<T> r = fit_.fit(segment_);
   segment_.clear();
+  lever_pos_m_ = left.state().pos_n_m;
   finish(left, r, result);
   return true;
 }
@@ -144,7 +154,7 @@ void RelPoseCorrector<T>::finish(FootNavigator<T>& left, const RelPoseFitResult<
   if (reacquire_fits_ > 0) --reacquire_fits_;
   ++counters_.by_status[static_cast<int>(r.status) % 5];
   if (r.status == FitStatus::kOk) {
-    const Vec3<T> lever = left.state().pos_n_m - r.pivot_n_m;
+    const Vec3<T> lever = lever_pos_m_ - r.pivot_n_m;
     const Vec3<T> move =
         quat_from_rotvec(r.rot_c_rad).toRotationMatrix() * lever + r.T_c_m - lever;
     const T limit = reacquire_fits_ > 0 ? config_.reacquire_correction_m : config_.max_correction_m;

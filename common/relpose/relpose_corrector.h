@@ -52,7 +52,7 @@ struct RelPoseConfig {
   Vec3<T> magnetometer_pos_right_body_m = Vec3<T>::Zero();  // sensor axes = right IMU axes
   T magnet_moment_Am2 = T(0);
   Vec3<T> initial_offset_m = Vec3<T>(T(0), T(0.2), T(0));  // left IMU in the right heading frame
-  T initial_pos_sigma_m = T(0.03);
+  T initial_pos_sigma_m = T(0.10);  // the donning pose is a guess to a shoe width
   T initial_yaw_sigma_rad = T(0.06);
   T gate_chi2 = T(22.46);  // 6 dof, p = 0.999
   // Corrections larger than the feet can drift apart in one step are not
@@ -93,6 +93,7 @@ class RelPoseCorrector {
 
   // A foot lost its IMU: the next few fits may move it by up to
   // reacquire_correction_m (the size gate would refuse what the gap did).
+  // The same holds for the first fits after the frames are merged.
   void note_gap() { reacquire_fits_ = 3; }
 
   bool merged() const { return merged_; }
@@ -116,6 +117,8 @@ class RelPoseCorrector {
   std::atomic<uint8_t> handoff_{kIdle};
   int32_t due_in_ = -1;  // steps until the pending correction is applied
   int reacquire_fits_ = 0;
+  Vec3<T> pending_left_pos_m_ = Vec3<T>::Zero();  // the magnet foot at the queued stance end
+  Vec3<T> lever_pos_m_ = Vec3<T>::Zero();         // the position the correction's rotation acts about
 };
 
 extern template class RelPoseCorrector<float>;
