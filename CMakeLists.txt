@@ -18,7 +18,9 @@ set(MAGSTRIDE_STRICT_WARNINGS
     -Wdouble-promotion -Wcast-align -Wnull-dereference -Wno-psabi -Werror)
 
 if(MAGSTRIDE_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # -fno-sanitize=vptr: UBSan's dynamic-type check needs RTTI in every
+  # object, and common/ and firmware/ are built without it by rule.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize=vptr -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -164,6 +164,11 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
       // weights); only the robust weights are refreshed from its residuals.
       N = Nt;
       refresh_weights(N.ambient);
+      // Relinearise under the new weights: the next trial is judged by the
+      // cost these weights give (found by the Ceres cross-check: comparing
+      // against the old weights' cost stopped half the fits short of the
+      // optimum, up to 9 mm and 40 mrad away).
+      N = accumulate(T_c, C_c, rot);
       lambda *= T(0.1);
       last_step = dx.norm();
     } else {

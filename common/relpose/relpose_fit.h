@@ -84,7 +84,11 @@ struct RelPoseFitConfig {
   T min_signal_uT = T(2.0);      // magnet field variation below this: not seen
   T saturation_uT = T(1550.0);   // |reading| per axis at or above: saturated
   T noise_uT = T(0.5);           // per axis: sensor noise
-  T model_rel_error = T(0.02);   // the point dipole's error relative to |B| (finite magnet up close)
+  // The point dipole against the finite magnet (<= 1.2 % of |B| at 5-10 cm,
+  // docs/calibration.md) plus the tracks' own error within a segment (1 mm at
+  // 10 cm is 3 % of |B|). 0.08 chosen on development seeds 101-120 once the
+  // optimiser converged (lost lock: 0.02: 3, 0.05: 2, 0.08: 0 of 20 walks).
+  T model_rel_error = T(0.08);
   T huber_k = T(3.0);            // robust loss threshold, in noise units
   T prior_rot_rad = T(0.05);     // weak prior on each rotation component
   T max_pos_sigma_m = T(0.05);   // reject when the position is less determined

@@ -1,0 +1,174 @@
+// The independent check of the fixed-iteration T_c/C_c fit: the same cost
+//   J = sum_i rho_k( |sqrt(info_i)/sigma (y_i - b_i(T_c, C_c) - c)|^2 ) + |rot|^2 / prior^2
+// (Huber rho at k sigma, the ambient c explicit instead of eliminated, C_c =
+// exp([rot x])) minimised by Ceres with automatic differentiation to full
+// convergence, on random segments; the firmware's 6 Levenberg-Marquardt
+// iterations must land within 0.15 of their own 1-sigma of
+// Ceres' optimum.
+#include <cmath>
+#include <random>
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <gtest/gtest.h>
+
+#include "common/relpose/relpose_fit.h"
+
+namespace magstride {
+namespace {
+
+constexpr double kMoment = 3.3;  // A m^2, the boot magnet
+
+template <typename S>
+Eigen::Matrix<S, 3, 1> dipole(const Eigen::Matrix<S, 3, 1>& r) {
+  const S d2 = r.squaredNorm();
+  using std::sqrt;
+  const S d = sqrt(d2);
+  const Eigen::Matrix<S, 3, 1> m(S(0), S(0), S(kMoment));
+  return S(0.1) * (S(3) * m.dot(r) / (d2 * d2 * d) * r - m / (d2 * d));
+}
+
+struct SampleCost {
+  SampleCost(const RelPoseSample<double>& s, const Eigen::Vector3d& pivot, double scale)
+      : s_(s), pivot_(pivot), scale_(scale) {}
+  template <typename S>
+  bool operator()(const S* T_c, const S* rot, const S* ambient, S* res) const {
+    S Rrow[9];
+    ceres::AngleAxisToRotationMatrix(rot, ceres::RowMajorAdapter3x3(Rrow));
+    Eigen::Matrix<S, 3, 3> C;
+    C << Rrow[0], Rrow[1], Rrow[2], Rrow[3], Rrow[4], Rrow[5], Rrow[6], Rrow[7], Rrow[8];
+    const Eigen::Matrix<S, 3, 1> T(T_c[0], T_c[1], T_c[2]);
+    const Eigen::Matrix<S, 3, 1> pv = pivot_.cast<S>();
+    const Eigen::Matrix<S, 3, 1> p = pv + C * (s_.magnet_pos_n_m.cast<S>() - pv) + T;
+    const Eigen::Matrix<S, 3, 3> Q = C * s_.C_nav_from_magnet.cast<S>();
+    const Eigen::Matrix<S, 3, 1> B = dipole<S>(Q.transpose() * (s_.sensor_pos_n_m.cast<S>() - p));
+    const Eigen::Matrix<S, 3, 1> b = s_.C_nav_from_sensor.transpose().cast<S>() * (Q * B);
+    for (int i = 0; i < 3; ++i) res[i] = S(scale_) * (S(s_.field_uT(i)) - b(i) - ambient[i]);
+    return true;
+  }
+  RelPoseSample<double> s_;
+  Eigen::Vector3d pivot_;
+  double scale_;
+};
+
+struct PriorCost {
+  explicit PriorCost(double w) : w_(w) {}
+  template <typename S>
+  bool operator()(const S* rot, S* res) const {
+    for (int i = 0; i < 3; ++i) res[i] = S(w_) * rot[i];
+    return true;
+  }
+  double w_;
+};
+
+Eigen::Matrix3d rot_of(const Eigen::Vector3d& rv) {
+  const double a = rv.norm();
+  return a < 1e-12 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(a, rv / a).toRotationMatrix();
+}
+
+// A right-foot stance while the left foot swings past, as the navigation
+// would log it (with the relative pose error T_true/rot_true in it), and
+// readings from the true poses: dipole + ambient + noise.
+SegmentBuffer<double> random_segment(std::mt19937_64& rng, Eigen::Vector3d& T_true, Eigen::Vector3d& rot_true) {
+  std::normal_distribution<double> nd;
+  std::uniform_real_distribution<double> ud(-1, 1);
+  SegmentBuffer<double> seg;
+  T_true = Eigen::Vector3d(0.03 * ud(rng), 0.03 * ud(rng), 0.01 * ud(rng));
+  rot_true = Eigen::Vector3d(0.02 * ud(rng), 0.02 * ud(rng), 0.05 * ud(rng));
+  const Eigen::Matrix3d C_true = rot_of(rot_true);
+  const Eigen::Matrix3d C_sensor = rot_of(Eigen::Vector3d(0.05 * nd(rng), 0.05 * nd(rng), ud(rng)));
+  const Eigen::Vector3d sensor(0, 0, 0.05);
+  const Eigen::Vector3d ambient(20 + 5 * nd(rng), 5 * nd(rng), -44 + 5 * nd(rng));
+  const double y0 = 0.12 + 0.05 * ud(rng), x0 = -0.35 - 0.1 * ud(rng), x1 = 0.35 + 0.1 * ud(rng);
+  const int n = 120 + static_cast<int>(40 * ud(rng));
+  Eigen::Vector3d pivot;
+  for (int i = 0; i < n; ++i) {
+    const double t = double(i) / (n - 1);
+    RelPoseSample<double> s;
+    s.sensor_pos_n_m = sensor;
+    s.C_nav_from_sensor = C_sensor;
+    s.magnet_pos_n_m = Eigen::Vector3d(x0 + (x1 - x0) * t, y0, 0.04 + 0.08 * std::sin(M_PI * t));
+    s.C_nav_from_magnet = rot_of(Eigen::Vector3d(0, 0.6 * std::sin(2 * M_PI * t), 0)) *
+                          rot_of(Eigen::Vector3d(M_PI / 2, 0, 0));  // moment across the foot
+    if (i == 0) pivot = s.magnet_pos_n_m;
+    const Eigen::Vector3d p_true = pivot + C_true * (s.magnet_pos_n_m - pivot) + T_true;
+    const Eigen::Matrix3d Q_true = C_true * s.C_nav_from_magnet;
+    const Eigen::Vector3d B = dipole<double>(Q_true.transpose() * (s.sensor_pos_n_m - p_true));
+    s.field_uT = C_sensor.transpose() * (Q_true * B) + ambient + 0.5 * Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
+    if (rng() % 40 == 0) s.field_uT += Eigen::Vector3d(30, -20, 10);  // an outlier now and then
+    seg.push(s);
+  }
+  return seg;
+}
+
+TEST(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) {
+  RelPoseFitConfig<double> cfg;
+  if (getenv("RELPOSE_ITER")) cfg.iterations = atoi(getenv("RELPOSE_ITER"));
+  const RelPoseFit<double> fit(cfg, DipoleField<double>(Eigen::Vector3d(0, 0, kMoment), Eigen::Vector3d::Zero()));
+  std::mt19937_64 rng(std::random_device{}());
+  const uint64_t seed = rng();
+  rng.seed(seed);
+  std::printf("segments from seed %llu\n", static_cast<unsigned long long>(seed));
+  int compared = 0;
+  double worst_T = 0, worst_rot = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    Eigen::Vector3d T_true, rot_true;
+    const SegmentBuffer<double> seg = random_segment(rng, T_true, rot_true);
+    const RelPoseFitResult<double> r = fit.fit(seg);
+    if (r.status != FitStatus::kOk) continue;
+
+    // The fit's own sample weights (model error grows with |B|), at the
+    // uncorrected pose, as the fit computes them.
+    ceres::Problem problem;
+    double T_c[3] = {0, 0, 0}, rot[3] = {0, 0, 0}, amb[3] = {0, 0, 0};
+    for (int i = 0; i < seg.size(); ++i) {
+      Eigen::Vector3d b;
+      if (!fit.predict(seg[i], r.pivot_n_m, Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity(), b, nullptr)) continue;
+      const double rel = cfg.model_rel_error * b.norm() / cfg.noise_uT;
+      const double scale = std::sqrt(1.0 / (1.0 + rel * rel)) / cfg.noise_uT;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SampleCost, 3, 3, 3, 3>(
+                                   new SampleCost(seg[i], r.pivot_n_m, scale)),
+                               new ceres::HuberLoss(cfg.huber_k), T_c, rot, amb);
+    }
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 3, 3>(new PriorCost(1.0 / cfg.prior_rot_rad)),
+                             nullptr, rot);
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;
+    so.max_num_iterations = 200;
+    so.function_tolerance = 1e-14;
+    so.gradient_tolerance = 1e-14;
+    so.parameter_tolerance = 1e-14;
+    ceres::Solver::Summary sum;
+    ceres::Solve(so, &problem, &sum);
+    ASSERT_TRUE(sum.IsSolutionUsable()) << sum.BriefReport();
+
+    double c_opt = 0, c_fit = 0;
+    problem.Evaluate(ceres::Problem::EvaluateOptions(), &c_opt, nullptr, nullptr, nullptr);
+    double keep[9];
+    for (int i = 0; i < 3; ++i) keep[i] = T_c[i], keep[3 + i] = rot[i], keep[6 + i] = amb[i];
+    for (int i = 0; i < 3; ++i) T_c[i] = r.T_c_m(i), rot[i] = r.rot_c_rad(i), amb[i] = r.ambient_sensor_uT(i);
+    problem.Evaluate(ceres::Problem::EvaluateOptions(), &c_fit, nullptr, nullptr, nullptr);
+    for (int i = 0; i < 3; ++i) T_c[i] = keep[i], rot[i] = keep[3 + i], amb[i] = keep[6 + i];
+    if (getenv("RELPOSE_CERES_VERBOSE"))
+      std::printf("trial %d: cost fit %.3f ceres %.3f | dT %.2f mm drot %.2f mrad | it %d | true T %.3f rot %.3f\n", trial, c_fit, c_opt,
+                  1e3 * (r.T_c_m - Eigen::Vector3d(T_c[0], T_c[1], T_c[2])).norm(),
+                  1e3 * (r.rot_c_rad - Eigen::Vector3d(rot[0], rot[1], rot[2])).norm(), r.iterations, T_true.norm(), rot_true.norm());
+    const Eigen::Vector3d dT = r.T_c_m - Eigen::Vector3d(T_c[0], T_c[1], T_c[2]);
+    const Eigen::Vector3d drot = r.rot_c_rad - Eigen::Vector3d(rot[0], rot[1], rot[2]);
+    for (int i = 0; i < 3; ++i) {
+      const double sT = std::sqrt(r.covariance(i, i)), sR = std::sqrt(r.covariance(3 + i, 3 + i));
+      worst_T = std::max(worst_T, std::fabs(dT(i)) / sT);
+      worst_rot = std::max(worst_rot, std::fabs(drot(i)) / sR);
+    }
+    ++compared;
+  }
+  std::printf("%d segments compared: worst |fit - Ceres| = %.3f sigma (T_c), %.3f sigma (rotation)\n", compared, worst_T,
+              worst_rot);
+  EXPECT_GE(compared, 15);  // the rest the fit itself rejects (weak geometry, outliers): not compared
+  // Measured: worst 0.023 sigma (T_c) and 0.067 sigma (rotation) over 30 runs.
+  EXPECT_LT(worst_T, 0.15);
+  EXPECT_LT(worst_rot, 0.15);
+}
+
+}  // namespace
+}  // namespace magstride
