@@ -71,3 +71,9 @@ add_test(NAME firmware_qemu_matches_posix
   COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_firmware_sil.py"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(firmware_qemu_matches_posix PROPERTIES TIMEOUT 900)
+
+# The document's figures are produced by a command (magnet-correction issue).
+add_test(NAME figures_command
+  COMMAND bash -c "d=$(mktemp -d) && tools/figures --out $d && python3 -c 'import sys, xml.dom.minidom as m; [m.parse(sys.argv[1] + f) for f in (\"/fig4.svg\", \"/fig6.svg\")]; print(\"figures_command: 1 passed\")' $d"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(figures_command PROPERTIES TIMEOUT 300)

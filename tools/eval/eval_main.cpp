@@ -17,6 +17,8 @@ error against its truth columns.
 
   --json              print one JSON object instead of the table
   --track FILE.csv    write the estimated track (t_s, per foot x,y,z,stance)
+  --fits FILE.csv     write every T_c/C_c fit (time, segment start, status,
+                      applied, pivot, T_c, rotation; world frame when known)
   --plot FILE.svg     draw top and side views against the truth
   --detector NAME     shoe (default), ared or amvd
   --threshold X       detector threshold (default depends on the detector)
@@ -55,7 +57,7 @@ std::string fmt(const nlohmann::json& j, const char* key, const char* f = "%.3f"
 
 int main(int argc, char** argv) {
   eval::EvalOptions opt;
-  std::string path, track, plot;
+  std::string path, track, plot, fits_path;
   bool json_out = false;
   std::string zv_arg;
   for (int i = 1; i < argc; ++i) {
@@ -73,6 +75,7 @@ int main(int argc, char** argv) {
     if (a == "-h" || a == "--help") { std::fputs(kUsage, stdout); return 0; }
     else if (a == "--json") json_out = true;
     else if (a == "--track") track = next();
+    else if (a == "--fits") fits_path = next();
     else if (a == "--plot") plot = next();
     else if (a == "--detector") {
       const std::string d = next();
@@ -123,6 +126,7 @@ int main(int argc, char** argv) {
   eval::EvalResult res;
   if (!eval::evaluate(r, opt, res, error)) die(error);
   if (!track.empty() && !eval::write_track_csv(r, res, track, error)) die(error);
+  if (!fits_path.empty() && !eval::write_fits_csv(r, res, fits_path, error)) die(error);
   if (!plot.empty()) {
     if (!eval::write_plot_svg(r, res, plot, error)) die(error);
     res.metrics["plot"] = plot;

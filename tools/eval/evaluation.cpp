@@ -30,6 +30,7 @@ template <typename T>
 void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg_d,
                     const std::vector<uint8_t>& zv_labels, EvalResult& out) {
   PipelineConfig<T> cfg = cast_config<T>(cfg_d);
+  long seg_start = -1;
   NavPipeline<T> nav(cfg);
   const size_t n = rec.rows;
   for (int f = 0; f < kFootCount; ++f) {
@@ -71,7 +72,21 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
       if (!zv_labels.empty() && pushed[f].size() > d)
         in.still_override[f] = int8_t(zv_labels[pushed[f][pushed[f].size() - 1 - d]] ? 1 : 0);
     }
+    const uint32_t applied_before = nav.corrector().counters().applied;
     const PipelineOutput<T> o = nav.step(in);
+    if (o.foot[kRightFoot].valid && o.foot[kRightFoot].event == StanceEvent::kStanceStart && !pushed[kRightFoot].empty())
+      seg_start = long(pushed[kRightFoot][pushed[kRightFoot].size() - 1 - size_t(nav.foot(kRightFoot).delay())]);
+    if (o.fit_ran && !pushed[kRightFoot].empty()) {
+      FitRecord fr;
+      fr.index = long(pushed[kRightFoot][pushed[kRightFoot].size() - 1 - size_t(nav.foot(kRightFoot).delay())]);
+      fr.segment_start = seg_start;
+      fr.status = int(o.fit.status);
+      fr.applied = nav.corrector().counters().applied > applied_before;
+      fr.T_c_m = o.fit.T_c_m.template cast<double>();
+      fr.rot_c_rad = o.fit.rot_c_rad.template cast<double>();
+      fr.pivot_m = o.fit.pivot_n_m.template cast<double>();
+      out.fit_log.push_back(fr);
+    }
     for (int f = 0; f < kFootCount; ++f) {
       if (!cfg.foot_present[f]) continue;
       const auto& fo = o.foot[f];
@@ -417,6 +432,12 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
             Eigen::AngleAxisd(heading_of_body_x(rec.feet[1].gt_q_world_from_body[ar]), Vector3d::UnitZ()).toRotationMatrix();
         for (size_t k = size_t(out.merge_index); k < tr.pos_nav_m.size(); ++k)
           tr.pos_world_m[k] = origin_r + Rr * tr.pos_nav_m[k];
+        for (FitRecord& fr : out.fit_log) {
+          fr.pivot_m = origin_r + Rr * fr.pivot_m;
+          fr.T_c_m = Rr * fr.T_c_m;
+          fr.rot_c_rad = Rr * fr.rot_c_rad;
+          fr.world = true;
+        }
         rot = heading_of_body_x(rec.feet[1].gt_q_world_from_body[ar]);
         tr.alignment = "shared frame: the right foot's truth pose at its alignment";
       }
@@ -558,6 +579,23 @@ bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std
       row[c++] = res.feet[f].stance[k];
     }
     w.row(row.data());
+  }
+  return w.close(error);
+}
+
+bool write_fits_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path, std::string& error) {
+  rec::CsvWriter w;
+  if (!w.open(path, {"t_s", "segment_start_s", "status", "applied", "world", "pivot_x_m", "pivot_y_m", "pivot_z_m",
+                     "tc_x_m", "tc_y_m", "tc_z_m", "rot_x_rad", "rot_y_rad", "rot_z_rad"},
+              {6, 6, 0, 0, 0, 5, 5, 5, 5, 5, 5, 6, 6, 6}, error))
+    return false;
+  for (const FitRecord& fr : res.fit_log) {
+    const double t = double(rec.time_us[size_t(fr.index)]) * 1e-6;
+    const double ts = fr.segment_start >= 0 ? double(rec.time_us[size_t(fr.segment_start)]) * 1e-6 : t;
+    const double row[14] = {t, ts, double(fr.status), fr.applied ? 1.0 : 0.0, fr.world ? 1.0 : 0.0,
+                            fr.pivot_m.x(), fr.pivot_m.y(), fr.pivot_m.z(), fr.T_c_m.x(), fr.T_c_m.y(), fr.T_c_m.z(),
+                            fr.rot_c_rad.x(), fr.rot_c_rad.y(), fr.rot_c_rad.z()};
+    w.row(row);
   }
   return w.close(error);
 }

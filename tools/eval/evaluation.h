@@ -56,8 +56,20 @@ struct FootTrack {
   std::string alignment;  // how pos_world was obtained
 };
 
+// One T_c/C_c fit as the corrector saw it (navigation frame; world frame
+// after the evaluation's alignment, when the truth allows it).
+struct FitRecord {
+  long index = -1, segment_start = -1;  // samples: the fit, the right foot's stance start
+  int status = 0;
+  bool applied = false;
+  Eigen::Vector3d T_c_m = Eigen::Vector3d::Zero(), rot_c_rad = Eigen::Vector3d::Zero();
+  Eigen::Vector3d pivot_m = Eigen::Vector3d::Zero();
+  bool world = false;  // the three vectors above are in the truth's frame
+};
+
 struct EvalResult {
   long merge_index = -1;   // corrected modes: when the feet began sharing a frame
+  std::vector<FitRecord> fit_log;
   RelPoseCounters fits;
   nlohmann::json metrics;  // the --json object
   FootTrack feet[2];
@@ -70,6 +82,8 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
 
 bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
                      std::string& error);
+// The fit log (--fits): one row per fit, world frame where available.
+bool write_fits_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path, std::string& error);
 bool write_plot_svg(const rec::Recording& rec, const EvalResult& res, const std::string& path,
                     std::string& error);
 
