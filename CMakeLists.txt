@@ -25,7 +25,10 @@ if(MAGSTRIDE_SANITIZE)
 endif()
 
 # Results must not change with the optimiser's mood (PX4 does the same).
-add_compile_options(-fno-associative-math -fno-fast-math)
+# -ffp-contract=off: GCC fuses a*b+c into one FMA on the Cortex-M7 (and would
+# on an FMA host) unless told not to; the image and the posix build must round
+# the same way (the image had 765 VFMA instructions).
+add_compile_options(-fno-associative-math -fno-fast-math -ffp-contract=off)
 
 add_subdirectory(common)
 add_subdirectory(firmware)

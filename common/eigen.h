@@ -43,19 +43,94 @@ inline Mat3<T> skew(const Vec3<T>& v) {
   return m;
 }
 
-// Rotation vector -> unit quaternion, exact for any angle, with a series
-// for small angles so that float keeps its precision near zero.
+// sin and cos by their Taylor series, for |x| <= 0.8: the same additions and
+// multiplications on every target, so the MCU, the posix build and the
+// evaluation get the same bits (libm's sinf/cosf differ in the last bit
+// between newlib and glibc). Truncation below 3e-14 at |x| = 0.8.
+template <typename T>
+inline void sin_cos_series(T x, T& s, T& c) {
+  const T x2 = x * x;
+  s = x * (T(1) - x2 / T(6) * (T(1) - x2 / T(20) * (T(1) - x2 / T(42) * (T(1) - x2 / T(72) *
+          (T(1) - x2 / T(110) * (T(1) - x2 / T(156) * (T(1) - x2 / T(210))))))));
+  c = T(1) - x2 / T(2) * (T(1) - x2 / T(12) * (T(1) - x2 / T(30) * (T(1) - x2 / T(56) *
+          (T(1) - x2 / T(90) * (T(1) - x2 / T(132) * (T(1) - x2 / T(182) * (T(1) - x2 / T(240))))))));
+}
+
+// Rotation vector -> unit quaternion, for any angle; the series above up to
+// 1.6 rad (every per-sample rotation, every correction), libm beyond.
 template <typename T>
 inline Quat<T> quat_from_rotvec(const Vec3<T>& rv) {
   const T angle = rv.norm();
   const T half = T(0.5) * angle;
-  T s;  // sin(half)/angle
+  T s, c;  // sin(half)/angle, cos(half)
   if (angle < T(1e-4)) {
     s = T(0.5) - angle * angle / T(48);
+    c = T(1) - half * half / T(2);
+  } else if (half <= T(0.8)) {
+    T sh;
+    sin_cos_series(half, sh, c);
+    s = sh / angle;
   } else {
     s = std::sin(half) / angle;
+    c = std::cos(half);
   }
-  return Quat<T>(std::cos(half), s * rv.x(), s * rv.y(), s * rv.z());
+  return Quat<T>(c, s * rv.x(), s * rv.y(), s * rv.z());
+}
+
+// Unit quaternion -> rotation vector, the inverse of quat_from_rotvec, with
+// atan's series where |v|/w <= 0.25 (rotations up to 28 deg) for the same
+// reason.
+template <typename T>
+inline Vec3<T> rotvec_from_quat(Quat<T> q) {
+  if (q.w() < T(0)) q.coeffs() = -q.coeffs();
+  const Vec3<T> v = q.vec();
+  const T n = v.norm();
+  if (n < T(1e-12)) return T(2) * v;
+  T angle;
+  if (n <= T(0.25) * q.w()) {
+    const T x = n / q.w(), x2 = x * x;
+    T a = T(0);
+    for (int k = 10; k >= 0; --k) a = T(1) / T(2 * k + 1) - x2 * a;  // atan(x)/x
+    angle = T(2) * x * a;
+  } else {
+    angle = T(2) * std::atan2(n, q.w());
+  }
+  return (angle / n) * v;
+}
+
+// atan2 from the series of atan on |t| <= tan(pi/8) after octant reduction:
+// the same bits on every target (the headings in the frames use it).
+template <typename T>
+inline T atan2_det(T y, T x) {
+  const T kPi = T(3.14159265358979323846);
+  const T ax = std::fabs(x), ay = std::fabs(y);
+  if (ax == T(0) && ay == T(0)) return T(0);
+  const bool swap = ay > ax;
+  T t = swap ? ax / ay : ay / ax;  // in [0, 1]
+  T base = T(0);
+  if (t > T(0.41421356237309503)) {  // atan(t) = pi/4 + atan((t - 1)/(t + 1))
+    t = (t - T(1)) / (t + T(1));
+    base = kPi / T(4);
+  }
+  const T t2 = t * t;
+  T a = T(0);
+  for (int k = 15; k >= 0; --k) a = T(1) / T(2 * k + 1) - t2 * a;
+  T r = base + t * a;             // atan(min/max) in [0, pi/4]
+  if (swap) r = kPi / T(2) - r;   // atan(ay/ax) in [0, pi/2]
+  if (x < T(0)) r = kPi - r;
+  return y < T(0) ? -r : r;
+}
+
+// The rotation about +z that turns the horizontal unit direction `from` onto
+// `to` (both (x, y), unit), by half-angle formulas: no trigonometry.
+template <typename T>
+inline Quat<T> yaw_quat_between(T from_x, T from_y, T to_x, T to_y) {
+  const T c = from_x * to_x + from_y * to_y;
+  const T s = from_x * to_y - from_y * to_x;
+  const T ch = std::sqrt(std::fmax(T(0), (T(1) + c) * T(0.5)));
+  T sh = std::sqrt(std::fmax(T(0), (T(1) - c) * T(0.5)));
+  if (s < T(0)) sh = -sh;
+  return Quat<T>(ch, T(0), T(0), sh);
 }
 
 // The rotation that takes unit vector a onto unit vector b: the closed form

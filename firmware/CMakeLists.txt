@@ -1,4 +1,5 @@
 # firmware/: the magnetometer boot's application, drivers and ports.
+get_target_property(_eigen_inc_fw Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
 add_library(magstride_drivers STATIC drivers/adis16470.cpp drivers/lis3mdl.cpp)
 target_include_directories(magstride_drivers PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(magstride_drivers PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-exceptions -fno-rtti)
@@ -17,7 +18,23 @@ target_compile_options(magstride_app PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-e
 if(MAGSTRIDE_TARGET)
   add_subdirectory(ports/cortex-m7)
 else()
+  # The posix port is built against its own scalar copy of the pipeline
+  # (EIGEN_DONT_VECTORIZE, as on the MCU, which has no SIMD): Eigen's SSE
+  # kernels sum in another order, and the port must give the image's bits.
+  get_target_property(_common_src magstride_common SOURCES)
+  list(TRANSFORM _common_src PREPEND ${PROJECT_SOURCE_DIR}/common/)
+  add_library(magstride_common_scalar STATIC ${_common_src})
+  add_library(magstride_app_scalar STATIC app/nav_app.cpp app/sensor_io.cpp app/sil_source.cpp
+              drivers/adis16470.cpp drivers/lis3mdl.cpp
+              drivers/emul/adis16470_emul.cpp drivers/emul/lis3mdl_emul.cpp)
+  foreach(_t magstride_common_scalar magstride_app_scalar)
+    target_include_directories(${_t} PUBLIC ${PROJECT_SOURCE_DIR})
+    target_include_directories(${_t} SYSTEM PUBLIC ${_eigen_inc_fw})
+    target_compile_definitions(${_t} PUBLIC EIGEN_DONT_VECTORIZE)
+    target_compile_options(${_t} PRIVATE -fno-exceptions -fno-rtti)
+  endforeach()
+  target_link_libraries(magstride_app_scalar PUBLIC magstride_common_scalar)
   add_executable(magstride-fw-posix ports/posix/main.cpp)
-  target_link_libraries(magstride-fw-posix PRIVATE magstride_app)
+  target_link_libraries(magstride-fw-posix PRIVATE magstride_app_scalar)
   target_compile_options(magstride-fw-posix PRIVATE -Wall -Wextra -Werror)
 endif()

@@ -19,25 +19,21 @@ void FootNavigator<T>::align(const ImuSample<T>& sample) {
   const Vec3<T> f_mean = align_accel_sum_ * inv;
   const Vec3<T> w_mean = align_gyro_sum_ * inv;
 
-  // Roll then pitch that turn the mean specific force onto +z (ENU up):
-  // Rx(roll) zeroes its y component, Ry(pitch) its x component. Valid for any
-  // mounting, upside-down included (roll near pi).
-  const T roll = std::atan2(f_mean.y(), f_mean.z());
-  const T r_yz = std::hypot(f_mean.y(), f_mean.z());
-  const T pitch = std::atan2(-f_mean.x(), r_yz);
-  const Quat<T> q = Quat<T>(Eigen::AngleAxis<T>(pitch, Vec3<T>::UnitY())) *
-                    Quat<T>(Eigen::AngleAxis<T>(roll, Vec3<T>::UnitX()));
-  // Remove the arbitrary heading FromTwoVectors leaves: the sensor's x axis
-  // (or y, if x is near vertical) defines the frame's +x.
+  // The shortest rotation that turns the mean specific force onto +z (ENU
+  // up), then the heading removed: the sensor's x axis (or y, if x is near
+  // vertical) defines the frame's +x. Square roots only (eigen.h: the same
+  // bits on every target); valid for any mounting, upside-down included.
+  const Quat<T> q = quat_from_two_unit_vectors<T>(f_mean.normalized(), Vec3<T>::UnitZ());
   Vec3<T> axis_n = q * Vec3<T>(T(1), T(0), T(0));
-  T yaw;
-  if (std::hypot(axis_n.x(), axis_n.y()) > T(0.2)) {
-    yaw = std::atan2(axis_n.y(), axis_n.x());
+  T hn = std::sqrt(axis_n.x() * axis_n.x() + axis_n.y() * axis_n.y());
+  Quat<T> unyaw;
+  if (hn > T(0.2)) {
+    unyaw = yaw_quat_between<T>(axis_n.x() / hn, axis_n.y() / hn, T(1), T(0));
   } else {
     axis_n = q * Vec3<T>(T(0), T(1), T(0));
-    yaw = std::atan2(axis_n.y(), axis_n.x()) - T(1.5707963267948966);
+    hn = std::sqrt(axis_n.x() * axis_n.x() + axis_n.y() * axis_n.y());
+    unyaw = yaw_quat_between<T>(axis_n.x() / hn, axis_n.y() / hn, T(0), T(1));
   }
-  const Quat<T> unyaw(Eigen::AngleAxis<T>(-yaw, Vec3<T>(T(0), T(0), T(1))));
   state_ = NavState<T>();
   state_.q_nav_from_body = (unyaw * q).normalized();
   state_.gyro_bias_b_radps = Vec3<T>::Zero();
@@ -135,7 +131,7 @@ FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) 
     ++counters_.gaps;
     state_.pos_n_m += gap_shift_m_;
     state_.vel_n_mps.setZero();
-    const Quat<T> turn(Eigen::AngleAxis<T>(gap_dyaw_rad_, Vec3<T>::UnitZ()));
+    const Quat<T> turn = quat_from_rotvec(Vec3<T>(T(0), T(0), gap_dyaw_rad_));
     state_.q_nav_from_body = (turn * state_.q_nav_from_body).normalized();
     using F = ErrorStateFilter<T>;
     auto& P = filter_.covariance();

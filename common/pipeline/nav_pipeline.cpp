@@ -8,7 +8,7 @@ namespace {
 template <typename T>
 T yaw_of(const NavState<T>& s) {
   const Mat3<T> C = s.q_nav_from_body.toRotationMatrix();
-  return std::atan2(C(1, 0), C(0, 0));
+  return atan2_det(C(1, 0), C(0, 0));
 }
 }  // namespace
 

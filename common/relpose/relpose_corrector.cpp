@@ -14,13 +14,14 @@ void RelPoseCorrector<T>::merge_frames(FootNavigator<T>& left, const FootNavigat
   NavState<T>& L = left.mutable_state();
   const NavState<T>& R = right.state();
   const Mat3<T> CR = R.q_nav_from_body.toRotationMatrix();
-  const T yaw_R = std::atan2(CR(1, 0), CR(0, 0));
   const Mat3<T> CL = L.q_nav_from_body.toRotationMatrix();
-  const T yaw_L = std::atan2(CL(1, 0), CL(0, 0));
+  // Headings of the body x axes (square roots only: eigen.h).
+  const T nR = std::sqrt(CR(0, 0) * CR(0, 0) + CR(1, 0) * CR(1, 0));
+  const T nL = std::sqrt(CL(0, 0) * CL(0, 0) + CL(1, 0) * CL(1, 0));
   // Rotate the left frame so its heading equals the right's (parallel feet),
   // then place it at the donning offset.
-  const Quat<T> dq(Eigen::AngleAxis<T>(yaw_R - yaw_L, Vec3<T>::UnitZ()));
-  const Quat<T> qyaw(Eigen::AngleAxis<T>(yaw_R, Vec3<T>::UnitZ()));
+  const Quat<T> dq = yaw_quat_between<T>(CL(0, 0) / nL, CL(1, 0) / nL, CR(0, 0) / nR, CR(1, 0) / nR);
+  const Quat<T> qyaw = yaw_quat_between<T>(T(1), T(0), CR(0, 0) / nR, CR(1, 0) / nR);
   L.q_nav_from_body = (dq * L.q_nav_from_body).normalized();
   L.vel_n_mps = dq * L.vel_n_mps;
   L.pos_n_m = R.pos_n_m + qyaw * config_.initial_offset_m;

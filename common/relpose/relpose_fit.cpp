@@ -178,8 +178,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
   }
 
   out.T_c_m = T_c;
-  const Eigen::AngleAxis<T> aa(C_c);
-  out.rot_c_rad = aa.angle() * aa.axis();
+  out.rot_c_rad = rotvec_from_quat(Quat<T>(C_c).normalized());
   out.ambient_sensor_uT = N.ambient;
   T wsum = T(0);
   for (int i = 0; i < n; ++i) wsum += use[i] ? weight[i] * info[i] : T(0);

@@ -40,7 +40,7 @@ void NavApp::send_positions(int64_t time_us) {
     FootFrameData d;
     for (int i = 0; i < 3; ++i) d.pos_m[i] = o.state.pos_n_m(i);
     const Mat3<float> C = o.state.q_nav_from_body.toRotationMatrix();
-    d.yaw_rad = std::atan2(C(1, 0), C(0, 0));
+    d.yaw_rad = atan2_det(C(1, 0), C(0, 0));
     d.aligned = o.aligned;
     d.in_stance = o.in_stance;
     CanFrame frames[2];

@@ -1,12 +1,11 @@
 #!/usr/bin/env python3
-"""The firmware, same input, same output: a simulated walk through the
-Cortex-M7 image in QEMU (mps2-an500) and through the posix build. Frames must
-agree: same ids, times, sequence numbers, flags, deadlines and faults;
-positions within 20 mm (newlib's and glibc's float libm differ in the last
-bit now and then: most frames then agree to 1 mm, but when that flips a fit's
-gate decision the feet part by up to 8 mm; docs/firmware.md). A fault in the image ends QEMU with status 3; the image
+"""The firmware, same input, same output: a random-seeded simulated walk
+through the Cortex-M7 image in QEMU (mps2-an500) and through the posix build.
+The frames must be bit-identical: both builds round alike (no FMA
+contraction, no SIMD reordering, no libm in the navigation: docs/firmware.md). A fault in the image ends QEMU with status 3; the image
 links without heap or exception machinery (tools/budgets)."""
 import json
+import random
 import os
 import struct
 import subprocess
@@ -15,9 +14,8 @@ import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 REL = os.path.join(ROOT, "build", "release")
-# 1 LSB (1 mm) where the builds stay in step; a gate decision flipped by a
-# last-bit libm difference parts them by up to 8 mm (measured): 20 mm stated.
-TOL_LSB = 20
+# The builds are bit-exact (docs/firmware.md): no tolerance.
+TOL_LSB = 0
 ELF = os.path.join(ROOT, "build", "cortex-m7", "firmware", "ports", "cortex-m7", "magstride-fw-m7.elf")
 
 
@@ -46,13 +44,8 @@ def main():
         failures += 0 if cond else 1
 
     subprocess.run(["cmake", "--build", "--preset", "cortex-m7"], cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
-    # One fixed walk (the main job's): QEMU and posix are each deterministic,
-    # so this comparison is too. On random walks the two builds agree to 1 LSB
-    # on ~3 in 4, and on the rest a fit's gate decision flips on a last-bit
-    # libm difference and positions part by up to 8 mm (measured on 8 random
-    # seeds, docs/firmware.md); bit-exactness needs our own float sin/cos/atan2
-    # and a scalar Eigen build on the host.
-    seed = int(os.environ.get("MAGSTRIDE_SIL_SEED", "1"))
+    # A different walk every run (MAGSTRIDE_SIL_SEED to repeat one).
+    seed = int(os.environ.get("MAGSTRIDE_SIL_SEED", str(random.Random().randint(1, 10000))))
     print(f"seed {seed}")
     with tempfile.TemporaryDirectory() as tmp:
         csv, stream = os.path.join(tmp, "walk.csv"), os.path.join(tmp, "walk.bin")
@@ -87,7 +80,8 @@ def main():
         check(meta_ok, "sequence numbers, flags, deadlines and fault flags agree")
         print(f"     {differing} of {len(a)} frames differ, by at most {worst} LSB (mm / mrad); fits applied differ by {fits_gap}")
         check(worst <= TOL_LSB, f"positions within {TOL_LSB} mm, yaw within {TOL_LSB} mrad (worst {worst})")
-        check(fits_gap <= 2, f"fits applied within 2 (differ by {fits_gap})")
+        check(fits_gap == 0, f"the same fits applied (differ by {fits_gap})")
+        check(a == b, "every frame bit-identical")
         last = lambda fr, i: [f for f in fr if f[1] == i][-1]
         for i in (0x100, 0x101):
             xy = struct.unpack("<ii", last(a, i)[2])
