@@ -78,3 +78,10 @@ add_test(NAME figures_command
   COMMAND bash -c "d=$(mktemp -d) && tools/figures --out $d && python3 -c 'import sys, xml.dom.minidom as m; [m.parse(sys.argv[1] + f) for f in (\"/fig4.svg\", \"/fig6.svg\")]; print(\"figures_command: 1 passed\")' $d"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(figures_command PROPERTIES TIMEOUT 300)
+
+# Tests that invoke the build themselves must not run two builds of one tree
+# at once (ctest -j): the Cortex-M7 tree and the release tree each get a lock.
+set_tests_properties(common_cortex_m7_no_heap_no_exceptions_no_rtti PROPERTIES RESOURCE_LOCK cortex_m7_tree)
+set_tests_properties(firmware_qemu_matches_posix PROPERTIES RESOURCE_LOCK "cortex_m7_tree;release_tree")
+set_tests_properties(accuracy_tool_json_interface compare_sim_real_report calib_cli figures_command
+                     PROPERTIES RESOURCE_LOCK release_tree)

@@ -43,6 +43,8 @@ def main():
         print(("ok   " if cond else "FAIL ") + what + ("" if cond else "  " + str(detail)[-1500:]))
         failures += 0 if cond else 1
 
+    if not os.path.isfile(os.path.join(ROOT, "build", "cortex-m7", "build.ninja")):
+        subprocess.run(["cmake", "--preset", "cortex-m7"], cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
     subprocess.run(["cmake", "--build", "--preset", "cortex-m7"], cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
     # A different walk every run (MAGSTRIDE_SIL_SEED to repeat one).
     seed = int(os.environ.get("MAGSTRIDE_SIL_SEED", str(random.Random().randint(1, 10000))))
