@@ -2,7 +2,7 @@
 """The firmware, same input, same output: a random-seeded simulated walk
 through the Cortex-M7 image in QEMU (mps2-an500) and through the posix build.
 The frames must be bit-identical: both builds round alike (no FMA
-contraction, no SIMD reordering, no libm in the navigation: docs/firmware.md). A fault in the image ends QEMU with status 3; the image
+contraction, no SIMD reordering, no libm in the navigation: docs/firmware.md). A fault in the image ends QEMU with status 3, a hung cycle the watchdog with 4; the image
 links without heap or exception machinery (tools/budgets)."""
 import json
 import random
@@ -93,6 +93,9 @@ def main():
 
         r = qemu(ELF, "walk.bin", "fault.log", "fault", cwd=tmp)
         check(r.returncode == 3 and "FAULT BusFault" in r.stdout, "a fault ends the run with status 3 and a report",
+              (r.returncode, r.stdout))
+        r = qemu(ELF, "walk.bin", "hang.log", "hang", cwd=tmp)
+        check(r.returncode == 4 and "WATCHDOG" in r.stdout, "a cycle that hangs is caught by the watchdog (status 4)",
               (r.returncode, r.stdout))
         r = qemu(ELF, "missing.bin", "x.log", cwd=tmp)
         check(r.returncode == 1 and "cannot open" in r.stdout, "a missing input is an error", (r.returncode, r.stdout))

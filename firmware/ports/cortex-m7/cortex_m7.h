@@ -15,6 +15,11 @@ constexpr Reg32 kSysTickCtrl{0xE000E010u}, kSysTickLoad{0xE000E014u}, kSysTickVa
 constexpr Reg32 kScbIcsr{0xE000ED04u}, kScbShcsr{0xE000ED24u}, kScbCfsr{0xE000ED28u}, kScbHfsr{0xE000ED2Cu};
 constexpr Reg32 kScbCcr{0xE000ED14u}, kScbCpacr{0xE000ED88u}, kScbShpr3{0xE000ED20u};
 constexpr uint32_t kIcsrPendStSet = 1u << 26;
+// ARM CMSDK APB watchdog (mps2: at 0x40008000, its interrupt is the NMI).
+constexpr Reg32 kWdogLoad{0x40008000u}, kWdogControl{0x40008008u}, kWdogIntClr{0x4000800Cu},
+    kWdogLock{0x40008C00u};
+constexpr uint32_t kWdogUnlock = 0x1ACCE551u;
+constexpr int kWatchdogExitCode = 4;
 constexpr uint32_t kStackPaint = 0xDEADBEEFu;
 constexpr int kFaultExitCode = 3;
 

@@ -6,8 +6,9 @@
 // the same way. On the boot, the SPI peripheral replaces the emulators.
 //
 // Semihosting command line (qemu -semihosting-config enable=on,arg=INPUT.bin,
-// arg=OUTPUT.log[,arg=fault]):
+// arg=OUTPUT.log[,arg=fault|hang]):
 //   fault: touch an unmapped address once running (tests the fault path)
+//   hang:  stop the cycle after 100 samples (tests the watchdog)
 #include <cstddef>
 #include <cstdint>
 #include <new>
@@ -86,8 +87,14 @@ uint32_t stack_peak_bytes() {
 
 }  // namespace
 
+bool g_inject_hang = false;
+
 extern "C" void SysTick_Handler() {
   if (g_app == nullptr || g_done) return;
+  m7::kWdogIntClr.write(1u);  // kick: reloads the counter
+  if (g_inject_hang && g_app->samples() > 100) {
+    for (;;) __asm__ volatile("nop");  // a cycle that never ends: the watchdog's case
+  }
   magstride_mark_cycle_begin();
   const bool more = g_app->cycle();
   magstride_mark_cycle_end();
@@ -139,6 +146,11 @@ extern "C" int magstride_main() {
   g_app->set_fault(source->init());
 
   const bool inject_fault = argc - a0 >= 3 && args[a0 + 2][0] == 'f';
+  g_inject_hang = argc - a0 >= 3 && args[a0 + 2][0] == 'h';
+  // Watchdog: 50 ms (20 cycles) without a kick from the cycle ends the run.
+  m7::kWdogLock.write(m7::kWdogUnlock);
+  m7::kWdogLoad.write(kSysTickHz / 20u);
+  m7::kWdogControl.write(3u);  // interrupt (NMI) and reset enable
   // SysTick at the stream's rate, highest priority; thread mode is below it.
   m7::kScbShpr3.write((m7::kScbShpr3.read() & 0x00FFFFFFu) | 0x00000000u);
   m7::kSysTickLoad.write(static_cast<uint32_t>(float(kSysTickHz) / h.rate_hz + 0.5f) - 1u);
@@ -160,6 +172,7 @@ extern "C" int magstride_main() {
     }
   }
   m7::kSysTickCtrl.write(0);
+  m7::kWdogControl.write(0u);
   semihost::close(g_reader.fd);
   semihost::close(g_sink.fd);
 

@@ -59,7 +59,12 @@ extern "C" [[noreturn]] void HardFault_c(const uint32_t* f) { report_fault("Hard
 extern "C" [[noreturn]] void MemManage_c(const uint32_t* f) { report_fault("MemManage", f); }
 extern "C" [[noreturn]] void BusFault_c(const uint32_t* f) { report_fault("BusFault", f); }
 extern "C" [[noreturn]] void UsageFault_c(const uint32_t* f) { report_fault("UsageFault", f); }
-extern "C" void NMI_Handler() { report_fault("NMI", nullptr); }
+// The watchdog's interrupt: the fixed-rate cycle stopped kicking it. On the
+// boot its second expiry resets the MCU; here the run ends, reported.
+extern "C" void NMI_Handler() {
+  magstride::semihost::write0("WATCHDOG: the fixed-rate cycle stopped (NMI)\n");
+  magstride::semihost::exit(magstride::m7::kWatchdogExitCode);
+}
 extern "C" void Default_Handler() { report_fault("IRQ", nullptr); }
 
 MAGSTRIDE_FAULT_HANDLER(HardFault)
