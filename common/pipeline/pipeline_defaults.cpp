@@ -55,6 +55,7 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   b.magnet_moment_Am2 = T(a.magnet_moment_Am2);
   b.initial_offset_m = a.initial_offset_m.template cast<T>();
   b.apply_delay_samples = a.apply_delay_samples;
+  b.fit.variant = a.fit.variant;
   b.fit_in_step = a.fit_in_step;
   return cfg;
 }

@@ -107,7 +107,22 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
         N.ok = false;
         return N;
       }
-      const Vec3<T> r = seg[i].field_uT - b;
+      Vec3<T> r = seg[i].field_uT - b;
+      if (config_.variant == FitVariant::kGeomagneticResidual) {
+        // Variant B: the magnitude of what the magnet does not explain must
+        // be the (segment's constant) geomagnetic magnitude. One scalar
+        // residual per sample, the constant eliminated like variant A's
+        // vector: row 0 carries d|y - b|/dx = -(u' db/dx), u the unit residual.
+        const T e = r.norm();
+        if (!(e > T(1e-6))) {
+          N.ok = false;
+          return N;
+        }
+        const Eigen::Matrix<T, 1, 6> row = (r / e).transpose() * J;
+        J.setZero();
+        J.row(0) = row;
+        r = Vec3<T>(e, T(0), T(0));
+      }
       res[i] = r;
       const T w = weight[i] * info[i];
       JtJ.noalias() += w * J.transpose().lazyProduct(J);
@@ -184,7 +199,8 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg) const {
   for (int i = 0; i < n; ++i) wsum += use[i] ? weight[i] * info[i] : T(0);
   // Weighted rms residual in units of each sample's sigma (1 when the model
   // explains the readings to their noise), and in uT at the sensor's noise.
-  const T rms_norm = std::sqrt(std::fmax(T(0), N.cost - prior_w * rot.squaredNorm()) / (T(3) * wsum));
+  const T dof = config_.variant == FitVariant::kGeomagneticResidual ? T(1) : T(3);
+  const T rms_norm = std::sqrt(std::fmax(T(0), N.cost - prior_w * rot.squaredNorm()) / (dof * wsum));
   out.rms_uT = rms_norm * config_.noise_uT;
   const Eigen::LLT<Mat6> llt(N.H);
   if (llt.info() != Eigen::Success) {

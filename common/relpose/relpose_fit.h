@@ -77,8 +77,14 @@ enum class FitStatus : uint8_t {
   kLargeResidual = 4,    // model does not explain the readings (anomaly, wrong pairing)
 };
 
+// METHOD.md's two costs: A matches the field vector (ambient eliminated), B
+// matches |reading - magnet| to the geomagnetic magnitude (eliminated as the
+// segment's constant: indoors the local magnitude is not known in advance).
+enum class FitVariant : uint8_t { kFieldMatching = 0, kGeomagneticResidual = 1 };
+
 template <typename T>
 struct RelPoseFitConfig {
+  FitVariant variant = FitVariant::kFieldMatching;
   int iterations = 6;            // Gauss-Newton/LM steps (docs/relpose-fit.md: why 6)
   T lambda0 = T(1e-3);           // initial LM damping (relative to the diagonal)
   T min_signal_uT = T(2.0);      // magnet field variation below this: not seen

@@ -5,7 +5,9 @@
 // convergence, on random segments; the firmware's 6 Levenberg-Marquardt
 // iterations must land within 0.15 of their own 1-sigma of
 // Ceres' optimum.
+#include <algorithm>
 #include <cmath>
+#include <vector>
 #include <random>
 
 #include <ceres/ceres.h>
@@ -69,7 +71,8 @@ Eigen::Matrix3d rot_of(const Eigen::Vector3d& rv) {
 // A right-foot stance while the left foot swings past, as the navigation
 // would log it (with the relative pose error T_true/rot_true in it), and
 // readings from the true poses: dipole + ambient + noise.
-SegmentBuffer<double> random_segment(std::mt19937_64& rng, Eigen::Vector3d& T_true, Eigen::Vector3d& rot_true) {
+SegmentBuffer<double> random_segment(std::mt19937_64& rng, Eigen::Vector3d& T_true, Eigen::Vector3d& rot_true,
+                                     bool clean = false) {
   std::normal_distribution<double> nd;
   std::uniform_real_distribution<double> ud(-1, 1);
   SegmentBuffer<double> seg;
@@ -81,7 +84,7 @@ SegmentBuffer<double> random_segment(std::mt19937_64& rng, Eigen::Vector3d& T_tr
   const Eigen::Vector3d ambient(20 + 5 * nd(rng), 5 * nd(rng), -44 + 5 * nd(rng));
   const double y0 = 0.12 + 0.05 * ud(rng), x0 = -0.35 - 0.1 * ud(rng), x1 = 0.35 + 0.1 * ud(rng);
   const int n = 120 + static_cast<int>(40 * ud(rng));
-  Eigen::Vector3d pivot;
+  Eigen::Vector3d pivot = Eigen::Vector3d::Zero();
   for (int i = 0; i < n; ++i) {
     const double t = double(i) / (n - 1);
     RelPoseSample<double> s;
@@ -94,8 +97,11 @@ SegmentBuffer<double> random_segment(std::mt19937_64& rng, Eigen::Vector3d& T_tr
     const Eigen::Vector3d p_true = pivot + C_true * (s.magnet_pos_n_m - pivot) + T_true;
     const Eigen::Matrix3d Q_true = C_true * s.C_nav_from_magnet;
     const Eigen::Vector3d B = dipole<double>(Q_true.transpose() * (s.sensor_pos_n_m - p_true));
-    s.field_uT = C_sensor.transpose() * (Q_true * B) + ambient + 0.5 * Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
-    if (rng() % 40 == 0) s.field_uT += Eigen::Vector3d(30, -20, 10);  // an outlier now and then
+    s.field_uT = C_sensor.transpose() * (Q_true * B) + ambient;
+    if (!clean) {
+      s.field_uT += 0.5 * Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
+      if (rng() % 40 == 0) s.field_uT += Eigen::Vector3d(30, -20, 10);  // an outlier now and then
+    }
     seg.push(s);
   }
   return seg;
@@ -168,6 +174,47 @@ TEST(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) {
   // Measured: worst 0.023 sigma (T_c) and 0.067 sigma (rotation) over 30 runs.
   EXPECT_LT(worst_T, 0.15);
   EXPECT_LT(worst_rot, 0.15);
+}
+
+}  // namespace
+}  // namespace magstride
+
+namespace magstride {
+namespace {
+
+// Variant B (geomagnetic residual) on noise-free random segments: it must
+// find the geomagnetic magnitude it eliminates, and return finite results.
+// Its pose is reported, not asserted: B sees the magnet only through the
+// field's magnitude, which leaves the 6 dof ill-conditioned (measured on
+// these segments: median 11-18 mm from the truth, against 1.4-2.0 mm for A,
+// from ~22 mm uncorrected; tools/accuracy's figures are in docs/relpose-fit.md).
+TEST(RelPoseFitVariantB, FindsTheGeomagneticMagnitudeOnCleanSegments) {
+  std::mt19937_64 rng(std::random_device{}());
+  RelPoseFitConfig<double> cfg_a, cfg_b;
+  cfg_b.variant = FitVariant::kGeomagneticResidual;
+  const DipoleField<double> dip(Eigen::Vector3d(0, 0, kMoment), Eigen::Vector3d::Zero());
+  const RelPoseFit<double> fit_a(cfg_a, dip), fit_b(cfg_b, dip);
+  std::vector<double> err_a, err_b;
+  for (int trial = 0; trial < 40; ++trial) {
+    Eigen::Vector3d T_true, rot_true;
+    const SegmentBuffer<double> seg = random_segment(rng, T_true, rot_true, true);
+    const RelPoseFitResult<double> a = fit_a.fit(seg), b = fit_b.fit(seg);
+    if (b.status == FitStatus::kTooFewSamples) continue;
+    ASSERT_TRUE(b.T_c_m.allFinite() && b.rot_c_rad.allFinite());
+    // The ambient of variant A is the field vector; B's is its magnitude.
+    if (a.status == FitStatus::kOk) {
+      // (within 5 uT: where B's pose is centimetres off, its constant absorbs
+      // some magnet field; measured up to 2.6 uT)
+      EXPECT_NEAR(b.ambient_sensor_uT.x(), a.ambient_sensor_uT.norm(), 5.0);
+      err_a.push_back((a.T_c_m - T_true).norm());
+    }
+    err_b.push_back((b.T_c_m - T_true).norm());
+  }
+  ASSERT_GE(err_a.size(), 10u);
+  std::sort(err_a.begin(), err_a.end());
+  std::sort(err_b.begin(), err_b.end());
+  std::printf("median |T_c - T_true|: variant A %.1f mm (%zu), variant B %.1f mm (%zu)\n",
+              1e3 * err_a[err_a.size() / 2], err_a.size(), 1e3 * err_b[err_b.size() / 2], err_b.size());
 }
 
 }  // namespace

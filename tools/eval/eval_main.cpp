@@ -37,7 +37,8 @@ error against its truth columns.
                       sigma_accel sigma_gyro min_stance_s zaru (0/1)
                       centered (0/1: trailing detector window)
                       fit_delay_samples (the firmware's deferred fit: the
-                      correction lands this many samples after the stance end);
+                      correction lands this many samples after the stance end)
+                      fit_variant (0: A field matching, 1: B geomagnetic residual);
                       SI units
   -h, --help          this text
 )";

@@ -247,7 +247,7 @@ const std::vector<std::string>& param_names() {
   static const std::vector<std::string> names = {
       "accel_noise", "gyro_noise", "accel_bias_rw", "gyro_bias_rw", "zupt_sigma", "zaru_sigma",
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
-      "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples"};
+      "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "fit_variant"};
   return names;
 }
 
@@ -277,6 +277,8 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         f.detector_centered = value != 0.0;
       } else if (name == "fit_delay_samples") {
         cfg.relpose.apply_delay_samples = static_cast<int>(value);
+      } else if (name == "fit_variant") {
+        cfg.relpose.fit.variant = value != 0.0 ? FitVariant::kGeomagneticResidual : FitVariant::kFieldMatching;
       } else if (double* slot = param_slot(f, name)) {
         *slot = value;
       }
