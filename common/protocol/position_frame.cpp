@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "common/protocol/little_endian.h"
+
 namespace magstride {
 
 namespace {
@@ -18,13 +20,8 @@ int16_t to_i16(float v) {
   if (v <= -32768.f) return INT16_MIN;
   return static_cast<int16_t>(std::lround(v));
 }
-void put_u32(uint8_t* p, uint32_t v) {
-  for (int i = 0; i < 4; ++i) p[i] = static_cast<uint8_t>((v >> (8 * i)) & 0xFFu);
-}
-void put_u16(uint8_t* p, uint16_t v) {
-  p[0] = static_cast<uint8_t>(v & 0xFFu);
-  p[1] = static_cast<uint8_t>(v >> 8);
-}
+using le::put_u16;
+using le::put_u32;
 uint16_t sat16(uint32_t v) { return v > 0xFFFFu ? uint16_t(0xFFFFu) : static_cast<uint16_t>(v); }
 
 }  // namespace
