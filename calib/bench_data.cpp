@@ -4,9 +4,17 @@
 #include <cmath>
 #include <numeric>
 
+#include <Eigen/Geometry>
+
 #include "host/recording/recording.h"
 
 namespace magstride::calib {
+
+Eigen::Matrix3d rig_rotation(const BenchPoint& p) {
+  const double a = p.rotvec_rad.norm();
+  if (a < 1e-15) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(a, p.rotvec_rad / a).toRotationMatrix();
+}
 
 bool read_bench_csv(const std::string& path, const BenchReadOptions& opt, BenchSession& out,
                     std::string& error) {

@@ -27,6 +27,9 @@ struct BenchPoint {
   size_t line = 0;  // in the source file
 };
 
+// R_sensor_from_magnet of a row (identity where the rig keeps the frames aligned).
+Eigen::Matrix3d rig_rotation(const BenchPoint& p);
+
 struct BenchSession {
   std::string path;
   bool has_rotation = false;

@@ -10,16 +10,10 @@ namespace magstride::calib {
 
 namespace {
 
-Eigen::Matrix3d rotation(const BenchPoint& p) {
-  const double a = p.rotvec_rad.norm();
-  if (a < 1e-15) return Eigen::Matrix3d::Identity();
-  return Eigen::AngleAxisd(a, p.rotvec_rad / a).toRotationMatrix();
-}
-
 // One bench point: parameter blocks are the N dipoles (6 each), the offset (3)
 // and the soft iron (5).
 struct PointResidual {
-  PointResidual(const BenchPoint& p, int n, double sigma) : R(rotation(p)), pos(p.pos_m), b(p.field_uT), n_dipoles(n), inv_sigma(1.0 / sigma) {}
+  PointResidual(const BenchPoint& p, int n, double sigma) : R(rig_rotation(p)), pos(p.pos_m), b(p.field_uT), n_dipoles(n), inv_sigma(1.0 / sigma) {}
   template <typename S>
   bool operator()(S const* const* params, S* residual) const {
     Eigen::Matrix<S, 3, 1> bm = Eigen::Matrix<S, 3, 1>::Zero();
@@ -52,7 +46,7 @@ MagnetModel initial_point_dipole(const std::vector<BenchPoint>& pts) {
   const double zero[3] = {0, 0, 0};
   for (const BenchPoint& p : pts) {
     Eigen::Matrix<double, 3, 6> J;
-    const Eigen::Matrix3d R = rotation(p);
+    const Eigen::Matrix3d R = rig_rotation(p);
     for (int j = 0; j < 3; ++j) {
       double e[3] = {0, 0, 0};
       e[j] = 1.0;
@@ -158,7 +152,7 @@ FitResult fit_magnet(const std::vector<BenchPoint>& pts, const FitOptions& opt) 
 
   double ss = 0.0, chi2 = 0.0;
   for (const BenchPoint& p : pts) {
-    const Eigen::Vector3d e = model.reading_uT(p.pos_m, rotation(p)) - p.field_uT;
+    const Eigen::Vector3d e = model.reading_uT(p.pos_m, rig_rotation(p)) - p.field_uT;
     ss += e.squaredNorm();
     const double s = point_sigma_uT(p, init, opt);
     chi2 += e.squaredNorm() / (s * s);

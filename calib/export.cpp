@@ -17,10 +17,7 @@ std::vector<Eigen::Vector3d> magnet_frame_fields(const std::vector<BenchPoint>& 
   std::vector<Eigen::Vector3d> out;
   out.reserve(pts.size());
   for (const BenchPoint& p : pts) {
-    const double a = p.rotvec_rad.norm();
-    const Eigen::Matrix3d R =
-        a < 1e-15 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(a, p.rotvec_rad / a).toRotationMatrix();
-    out.push_back(model.magnet_field_from_reading(p.field_uT, R));
+    out.push_back(model.magnet_field_from_reading(p.field_uT, rig_rotation(p)));
   }
   return out;
 }

@@ -15,12 +15,6 @@ namespace magstride::calib {
 
 namespace {
 
-Eigen::Matrix3d rotation(const BenchPoint& p) {
-  const double a = p.rotvec_rad.norm();
-  if (a < 1e-15) return Eigen::Matrix3d::Identity();
-  return Eigen::AngleAxisd(a, p.rotvec_rad / a).toRotationMatrix();
-}
-
 struct Accum {
   size_t n = 0, outside = 0, n_truth = 0;
   double se = 0, rel2 = 0, truth_rel2 = 0, floor2 = 0;
@@ -91,7 +85,7 @@ SelectionResult cross_validate(const std::vector<BenchPoint>& pts, const Selecti
       const FitResult fr = fit_magnet(train, fo);
       if (!fr.ok) continue;
       fitted[d] = fr.model;
-      for (size_t i : test) record("dipole" + std::to_string(d), i, fr.model.reading_uT(pts[i].pos_m, rotation(pts[i])), false, fr.model);
+      for (size_t i : test) record("dipole" + std::to_string(d), i, fr.model.reading_uT(pts[i].pos_m, rig_rotation(pts[i])), false, fr.model);
       if (fr.rms_uT < best_rms) {
         best_rms = fr.rms_uT;
         if (k == 0) best_d = d;
@@ -112,7 +106,7 @@ SelectionResult cross_validate(const std::vector<BenchPoint>& pts, const Selecti
       const auto res = tri.interpolate_batch(q, fallback);
       for (size_t j = 0; j < test.size(); ++j) {
         const size_t i = test[j];
-        const Eigen::Vector3d pred = base.A() * (rotation(pts[i]) * res[j].value) + base.offset_uT;
+        const Eigen::Vector3d pred = base.A() * (rig_rotation(pts[i]) * res[j].value) + base.offset_uT;
         record(scaled ? "tri_r3" : "tri", i, pred, !res[j].inside, base);
       }
     }
@@ -128,7 +122,7 @@ SelectionResult cross_validate(const std::vector<BenchPoint>& pts, const Selecti
         for (size_t i : test) {
           const FieldSample<float> s = field.evaluate(pts[i].pos_m.cast<float>());
           const Eigen::Vector3d bfield = s.valid ? s.field_uT.cast<double>() : bmod.magnet_field_uT(pts[i].pos_m);
-          record("blob", i, bmod.A() * (rotation(pts[i]) * bfield) + bmod.offset_uT, !s.tabulated, bmod);
+          record("blob", i, bmod.A() * (rig_rotation(pts[i]) * bfield) + bmod.offset_uT, !s.tabulated, bmod);
         }
       }
     }
