@@ -11,7 +11,6 @@ uint16_t SensorIo::init(uint16_t adis_dec_rate) {
 }
 
 bool SensorIo::read_sample(PipelineInput<float>& in, uint16_t* faults) {
-  if (ended_) return false;
   in = PipelineInput<float>();
   in.time_us = cycle_ * static_cast<int64_t>(period_us_);
   ++cycle_;
@@ -31,7 +30,6 @@ bool SensorIo::read_sample(PipelineInput<float>& in, uint16_t* faults) {
       } else {
         *faults = static_cast<uint16_t>(*faults | flag);
       }
-      ++held_[f];
       ++fail_run_[f];
     }
     in.imu_valid[f] = have_last_[f] && fail_run_[f] < kLostCycles;

@@ -50,22 +50,17 @@ class SensorIo : public AppIo {
   void send_frame(const CanFrame& f, int64_t time_us) override {
     if (sink_) sink_->send(f, time_us);
   }
-  void end_input() { ended_ = true; }
-
-  uint32_t held_samples(int foot) const { return held_[foot]; }
 
  private:
   Adis16470* imu_[2];
   Lis3mdl& mag_;
   uint32_t period_us_;
   FrameSink* sink_;
-  bool ended_ = false;
   int64_t cycle_ = 0;
   bool have_last_[2] = {false, false};
   ImuSample<float> last_[2];
   int stale_run_[2] = {0, 0};
   int fail_run_[2] = {0, 0};
-  uint32_t held_[2] = {0, 0};
 };
 
 }  // namespace magstride

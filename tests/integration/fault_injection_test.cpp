@@ -1,7 +1,10 @@
 // Fault injection through the emulators: the firmware app reads a simulated
-// 59 m walk through the real drivers, and each fault must raise the right
-// flag, never crash, and leave the navigation working.
+// 59 m walk through the real drivers (SilSensorSource, as both ports do), and
+// each fault must raise the right flag, never crash, and leave the
+// navigation working.
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <cstdio>
 #include <fstream>
 #include <functional>
@@ -15,6 +18,7 @@
 #include "common/protocol/sil_stream.h"
 #include "firmware/app/nav_app.h"
 #include "firmware/app/sensor_io.h"
+#include "firmware/app/sil_source.h"
 #include "firmware/drivers/emul/adis16470_emul.h"
 #include "firmware/drivers/emul/lis3mdl_emul.h"
 #include "tests/support/simulate.h"
@@ -24,7 +28,8 @@ namespace {
 
 struct Walk {
   SilHeader header;
-  std::vector<PipelineInput<float>> samples;
+  std::vector<uint8_t> records;  // the stream after its header
+  size_t count() const { return records.size() / SilHeader::kRecordBytes; }
 };
 
 const Walk& walk() {
@@ -39,23 +44,25 @@ const Walk& walk() {
     std::ifstream f(bin, std::ios::binary);
     const std::vector<uint8_t> d((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
     EXPECT_TRUE(decode_sil_header(d.data(), d.size(), out.header));
-    for (size_t off = SilHeader::kBytes; off + SilHeader::kRecordBytes <= d.size(); off += SilHeader::kRecordBytes) {
-      PipelineInput<float> in;
-      EXPECT_TRUE(decode_sil_record(d.data() + off, in));
-      out.samples.push_back(in);
-    }
+    if (d.size() > SilHeader::kBytes) out.records.assign(d.begin() + SilHeader::kBytes, d.end());
     return out;
   }();
   return w;
 }
 
-struct Rig {
-  emul::Adis16470Emul left_e, right_e;
-  emul::Lis3mdlEmul mag_e;
-  Adis16470 left{left_e}, right{right_e};
-  Lis3mdl mag{mag_e};
-  SensorIo io{left, right, mag, 2500, nullptr};
-  std::unique_ptr<NavApp> app;
+class MemoryReader : public ByteReader {
+ public:
+  explicit MemoryReader(const std::vector<uint8_t>& d) : d_(d) {}
+  size_t read(void* buf, size_t n) override {
+    const size_t k = std::min(n, d_.size() - at_);
+    std::memcpy(buf, d_.data() + at_, k);
+    at_ += k;
+    return k;
+  }
+
+ private:
+  const std::vector<uint8_t>& d_;
+  size_t at_ = 0;
 };
 
 struct Outcome {
@@ -65,41 +72,31 @@ struct Outcome {
   bool aligned[2] = {false, false};
 };
 
-// hook(k, rig) runs before sample k reaches the emulators.
-Outcome run(const std::function<void(size_t, Rig&)>& hook) {
+using Hook = std::function<void(size_t, SilEmulators&)>;
+
+// The app on the walk through the emulators and drivers, as the ports run it
+// (SilSensorSource); hook(k, emulators) runs before record k reaches them.
+Outcome run(const Hook& hook) {
   const Walk& w = walk();
-  Rig rig;
+  MemoryReader reader(w.records);
+  SilSensorSource source(&reader, 2500, nullptr);
+  if (hook) {
+    source.set_hook([](uint32_t k, SilEmulators& e, void* ctx) { (*static_cast<const Hook*>(ctx))(k, e); },
+                    const_cast<Hook*>(&hook));
+  }
   PipelineConfig<float> cfg = sil_pipeline_config(w.header);
   cfg.relpose.fit_in_step = false;
-  rig.app = std::make_unique<NavApp>(cfg, AppOptions(), &rig.io);
-  // The parts report their first sample before init ends.
-  const float zero[3] = {0, 0, 0};
-  rig.left_e.set_sample(zero, zero);
-  rig.right_e.set_sample(zero, zero);
-  EXPECT_EQ(rig.io.init(4), 0);
-  for (size_t k = 0; k < w.samples.size(); ++k) {
-    const PipelineInput<float>& s = w.samples[k];
-    if (hook) hook(k, rig);
-    float a[3], g[3];
-    for (int f = 0; f < 2; ++f) {
-      for (int i = 0; i < 3; ++i) a[i] = s.imu[f].accel_b_mps2(i), g[i] = s.imu[f].gyro_b_radps(i);
-      (f == 0 ? rig.left_e : rig.right_e).set_sample(a, g);
-    }
-    if (s.mag_valid) {
-      float b[3] = {s.mag_uT.x(), s.mag_uT.y(), s.mag_uT.z()};
-      rig.mag_e.set_field(b);
-    }
-    EXPECT_TRUE(rig.app->cycle());
-    rig.app->background();
-  }
-  rig.io.end_input();
-  EXPECT_FALSE(rig.app->cycle());
+  NavApp app(cfg, AppOptions(), &source);
+  EXPECT_EQ(source.init(), 0);
+  while (app.cycle()) app.background();
+  EXPECT_EQ(app.samples(), w.count());
+  EXPECT_FALSE(source.stream_error());
   Outcome o;
-  o.flags = rig.app->health().fault_flags;
-  o.fits_applied = rig.app->health().fits_applied;
+  o.flags = app.health().fault_flags;
+  o.fits_applied = app.health().fits_applied;
   for (int f = 0; f < 2; ++f) {
-    o.end[f] = rig.app->pipeline().foot(f).state().pos_n_m;
-    o.aligned[f] = rig.app->pipeline().foot(f).aligned();
+    o.end[f] = app.pipeline().foot(f).state().pos_n_m;
+    o.aligned[f] = app.pipeline().foot(f).aligned();
   }
   return o;
 }
@@ -122,9 +119,9 @@ TEST(FaultInjection, CleanRunThroughTheDriversWalksTheRoute) {
 }
 
 TEST(FaultInjection, SpiReadErrorsAreFlaggedAndCostNothing) {
-  const Outcome o = run([](size_t k, Rig& r) {
-    if (k % 997 == 500) r.right_e.fail_next_transfers(1);
-    if (k % 1201 == 700) r.left_e.fail_next_transfers(1);
+  const Outcome o = run([](size_t k, SilEmulators& r) {
+    if (k % 997 == 500) r.imu[1].fail_next_transfers(1);
+    if (k % 1201 == 700) r.imu[0].fail_next_transfers(1);
   });
   EXPECT_TRUE(o.flags & kFaultImuRight);
   EXPECT_TRUE(o.flags & kFaultImuLeft);
@@ -133,9 +130,9 @@ TEST(FaultInjection, SpiReadErrorsAreFlaggedAndCostNothing) {
 }
 
 TEST(FaultInjection, AStuckSensorIsFlagged) {
-  const Outcome o = run([](size_t k, Rig& r) {
-    if (k == 8000) r.right_e.set_stuck(true);
-    if (k == 8012) r.right_e.set_stuck(false);  // 30 ms frozen
+  const Outcome o = run([](size_t k, SilEmulators& r) {
+    if (k == 8000) r.imu[1].set_stuck(true);
+    if (k == 8012) r.imu[1].set_stuck(false);  // 30 ms frozen
   });
   EXPECT_TRUE(o.flags & kFaultStuckSensor);
   for (int f = 0; f < 2; ++f) EXPECT_LT(end_shift(o, f), 0.25f) << "foot " << f;
@@ -144,10 +141,10 @@ TEST(FaultInjection, AStuckSensorIsFlagged) {
 TEST(FaultInjection, ASaturatedMagnetometerIsFlaggedAndKeptFromTheFit) {
   // A strong field for 2 s: the emulator clips, the driver flags, the app
   // withholds the samples from the fit.
-  const Outcome s = run([](size_t k, Rig& r) {
+  const Outcome s = run([](size_t k, SilEmulators& r) {
     if (k >= 6000 && k < 6800) {
       const float huge[3] = {0.f, 0.f, 3000.f};
-      r.mag_e.set_field(huge);
+      r.mag.set_field(huge);
     }
   });
   EXPECT_TRUE(s.flags & kFaultMagSaturated);
@@ -159,9 +156,9 @@ TEST(FaultInjection, ASaturatedMagnetometerIsFlaggedAndKeptFromTheFit) {
 }
 
 TEST(FaultInjection, RemoteImuLostForOneSecondIsFlaggedAndNothingCrashes) {
-  const Outcome o = run([](size_t k, Rig& r) {
-    if (k == 9000) r.left_e.set_link(false);
-    if (k == 9400) r.left_e.set_link(true);
+  const Outcome o = run([](size_t k, SilEmulators& r) {
+    if (k == 9000) r.imu[0].set_link(false);
+    if (k == 9400) r.imu[0].set_link(true);
   });
   EXPECT_TRUE(o.flags & kFaultImuLeft);
   EXPECT_TRUE(o.aligned[0] && o.aligned[1]);
