@@ -263,7 +263,7 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
     f.detector.kind = opt.detector;
     if (opt.window > 0) f.detector.window = opt.window;
     switch (opt.detector) {
-      case DetectorKind::kShoe: f.detector.threshold = 1e7; break;
+      case DetectorKind::kShoe: break;  // default_pipeline_config's
       case DetectorKind::kAred: f.detector.threshold = 0.05; break;   // (rad/s)^2
       case DetectorKind::kAmvd: f.detector.threshold = 0.05; break;   // (m/s^2)^2
     }
