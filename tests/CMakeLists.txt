@@ -37,9 +37,10 @@ target_link_libraries(calib_tests PRIVATE magstride_calib)
 magstride_test(accuracy_tests integration/accuracy_test.cpp integration/golden_replay_test.cpp)
 
 # The embedded rules, proved by the build: the Cortex-M7 objects of common/
-# reference no heap, exception or RTTI symbols.
+# and firmware/ reference no heap, exception or RTTI symbols (the linked image
+# is checked again by tools/budgets in firmware_qemu_matches_posix).
 add_test(NAME common_cortex_m7_no_heap_no_exceptions_no_rtti
-  COMMAND bash -c "cmake --preset cortex-m7 >/dev/null && cmake --build --preset cortex-m7 && '${PROJECT_SOURCE_DIR}/tests/build/check_target_objects.sh' build/cortex-m7/common/libmagstride_common.a"
+  COMMAND bash -c "cmake --preset cortex-m7 >/dev/null && cmake --build --preset cortex-m7 && for l in common/libmagstride_common.a firmware/libmagstride_app.a firmware/libmagstride_drivers.a firmware/libmagstride_emul.a; do '${PROJECT_SOURCE_DIR}/tests/build/check_target_objects.sh' build/cortex-m7/$l || exit 1; done"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(common_cortex_m7_no_heap_no_exceptions_no_rtti PROPERTIES TIMEOUT 900)
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Fails if the Cortex-M7 objects of common/ reference the heap, exceptions or
+# Fails if Cortex-M7 objects (common/, firmware/) reference the heap, exceptions or
 # RTTI. Usage: check_target_objects.sh LIB.a [NM]
 set -euo pipefail
 lib=${1:?usage: check_target_objects.sh LIB.a [NM]}
