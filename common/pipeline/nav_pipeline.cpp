@@ -131,11 +131,15 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
     const int len = d + 1;
     mag_fifo_[mag_head_] = input.mag_uT;
     mag_valid_fifo_[mag_head_] = input.mag_valid;
+    mag_age_fifo_[mag_head_] = input.mag_age_us;
     mag_head_ = (mag_head_ + 1) % len;
     const int idx = mag_head_;  // oldest of the last len entries
-    out.fit_ran = corrector_.step(feet_[kLeftFoot], feet_[kRightFoot], out.foot[kLeftFoot],
-                                  out.foot[kRightFoot], mag_fifo_[idx], mag_valid_fifo_[idx], &out.fit);
-    if (out.fit_ran) out.foot[kLeftFoot].state = feet_[kLeftFoot].state();
+    out.fit_ran = corrector_.step(feet_[kLeftFoot], feet_[kRightFoot], out.foot[kLeftFoot], out.foot[kRightFoot],
+                                  mag_fifo_[idx], mag_valid_fifo_[idx], mag_age_fifo_[idx], &out.fit);
+    if (out.fit_ran) {
+      out.foot[kLeftFoot].state = feet_[kLeftFoot].state();
+      out.foot[kRightFoot].state = feet_[kRightFoot].state();
+    }
   }
   return out;
 }

@@ -32,6 +32,12 @@ struct PipelineInput {
   // The magnetometer (right boot), sensor axes; only when mag_valid.
   Vec3<T> mag_uT = Vec3<T>::Zero();
   bool mag_valid = false;
+  // How long before time_us the magnetometer took that reading (its
+  // data-ready instant, captured by a timer; 0: taken at time_us). At its own
+  // ODR a reading is up to one IMU period old; the fit takes both feet's
+  // poses at that instant (a swing turns the sensor through the Earth field
+  // by up to 25 mrad in 2.5 ms, docs/relpose-fit.md).
+  int32_t mag_age_us = 0;
   // false: no sample from this foot's IMU this cycle (link lost). The foot
   // is not stepped; when it returns it restarts across the gap at its first
   // stance (FootNavigator::note_gap), placed where it last stood relative to
@@ -70,6 +76,7 @@ class NavPipeline {
   // Magnetometer readings delayed like the feet's outputs (detector look-ahead).
   Vec3<T> mag_fifo_[ZeroVelocityDetector<T>::kMaxWindow];
   bool mag_valid_fifo_[ZeroVelocityDetector<T>::kMaxWindow] = {};
+  int32_t mag_age_fifo_[ZeroVelocityDetector<T>::kMaxWindow] = {};
   int mag_head_ = 0;
   bool in_gap_[kFootCount] = {false, false};
   Vec3<T> gap_other_start_m_[kFootCount] = {Vec3<T>::Zero(), Vec3<T>::Zero()};

@@ -67,6 +67,9 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   b.apply_delay_samples = a.apply_delay_samples;
   b.fit.variant = a.fit.variant;
   b.fit_in_step = a.fit_in_step;
+  b.sensor_swing_fits = a.sensor_swing_fits;
+  b.fused_both_feet = a.fused_both_feet;
+  b.patent_step4_yaw = a.patent_step4_yaw;
   return cfg;
 }
 

@@ -83,6 +83,7 @@ bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in) {
   }
   r.mag_uT = Vec3<float>(v[12], v[13], v[14]);
   r.mag_valid = (p[68] & 1u) != 0;
+  r.mag_age_us = r.mag_valid ? int32_t(uint32_t(p[69]) | (uint32_t(p[70]) << 8)) : 0;
   in = r;
   return true;
 }
@@ -98,6 +99,10 @@ void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kR
     }
   for (int i = 0; i < 3; ++i) put_f32(out + 56 + 4 * i, in.mag_valid ? in.mag_uT(i) : 0.f);
   out[68] = in.mag_valid ? 1u : 0u;
+  const int32_t a = in.mag_valid ? in.mag_age_us : 0;
+  const uint16_t age = static_cast<uint16_t>(a < 0 ? 0 : (a > 65535 ? 65535 : a));
+  out[69] = static_cast<uint8_t>(age & 0xFFu);
+  out[70] = static_cast<uint8_t>(age >> 8);
 }
 
 PipelineConfig<float> sil_pipeline_config(const SilHeader& h) {

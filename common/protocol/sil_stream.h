@@ -16,7 +16,9 @@
 //   0  i64 time_us
 //   8  6 x f32 left accel [m/s^2], gyro [rad/s];  32  6 x f32 right
 //   56 3 x f32 magnetometer [uT]
-//   68 u8 flags: bit0 magnetometer sample valid; 69..71 zero
+//   68 u8 flags: bit0 magnetometer sample valid
+//   69 u16 magnetometer sample age [us] (PipelineInput::mag_age_us; files
+//      written before it carry 0 here: taken at the record's time)  71 zero
 #pragma once
 
 #include <cstddef>

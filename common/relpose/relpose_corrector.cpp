@@ -42,9 +42,42 @@ void RelPoseCorrector<T>::merge_frames(FootNavigator<T>& left, const FootNavigat
 }
 
 template <typename T>
-void RelPoseCorrector<T>::apply(FootNavigator<T>& left, const RelPoseFitResult<T>& r, bool searched) {
-  NavState<T>& L = left.mutable_state();
+void RelPoseCorrector<T>::pose_measurement(const RelPoseFitResult<T>& r, const Vec3<T>& q, bool inverse,
+                                          Eigen::Matrix<T, 6, 1>& z, Eigen::Matrix<T, 6, 6>& G) {
+  // G moves the magnet's track: C_c about p_0, then T_c. A foot at q moved by
+  // G changes its pose error by z = [C_c (q - p_0) + T_c - (q - p_0); rot],
+  // dz = [dT - [(q - p_0) x] dth; dth]. The same relative pose is the other
+  // foot moved by G^-1: z = [C_c' (q - p_0 - T_c) - (q - p_0); -rot], with the
+  // fit's left increments (C_c' <- C_c' exp(-[dth x])):
+  // dz = [-C_c' dT + C_c' [(q - p_0 - T_c) x] dth; -dth].
   const Mat3<T> C = quat_from_rotvec(r.rot_c_rad).toRotationMatrix();
+  const Vec3<T> lever = q - r.pivot_n_m;
+  G.setZero();
+  if (!inverse) {
+    z.template head<3>() = C * lever + r.T_c_m - lever;
+    z.template tail<3>() = r.rot_c_rad;
+    G.setIdentity();
+    G.template block<3, 3>(0, 3) = -skew(lever);
+    return;
+  }
+  const Vec3<T> v = lever - r.T_c_m;
+  z.template head<3>() = C.transpose() * v - lever;
+  z.template tail<3>() = -r.rot_c_rad;
+  G.template block<3, 3>(0, 0) = -C.transpose();
+  G.template block<3, 3>(0, 3) = C.transpose() * skew(v);
+  G.template block<3, 3>(3, 3) = -Mat3<T>::Identity();
+}
+
+template <typename T>
+void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind,
+                                const RelPoseFitResult<T>& r, bool searched) {
+  // Step 3 corrects the magnet (left) foot by G, step 4 the magnetometer
+  // (right) foot by G^-1 (the fit always moves the magnet's track).
+  const bool step4 = kind == SegmentKind::kSensorMoving;
+  FootNavigator<T>& moved = step4 ? right : left;
+  FootNavigator<T>& other = step4 ? left : right;
+  const Vec3<T>& q_moved = step4 ? lever_right_m_ : lever_left_m_;
+  const Vec3<T>& q_other = step4 ? lever_left_m_ : lever_right_m_;
   if (config_.mode == CorrectionMode::kPatent) {
     // Steps 3-4 as written reset the foot's rotation by all of C_c. Measured:
     // applying C_c's tilt made the walk diverge (the fit's tilt, a few degrees
@@ -52,64 +85,165 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, const RelPoseFitResult<T
     // a degree, and the next swing integrates gravity through the error). So
     // the position takes T_c and the rotation about the vertical, the
     // attitude only that heading part of C_c (docs/relpose-fit.md).
-    const Vec3<T> yaw_only(T(0), T(0), r.rot_c_rad.z());
+    NavState<T>& S = moved.mutable_state();
+    const Vec3<T> yaw_only(T(0), T(0), step4 ? (config_.patent_step4_yaw ? -r.rot_c_rad.z() : T(0)) : r.rot_c_rad.z());
     const Mat3<T> Cz = quat_from_rotvec(yaw_only).toRotationMatrix();
-    L.pos_n_m += r.pivot_n_m + Cz * (lever_pos_m_ - r.pivot_n_m) + r.T_c_m - lever_pos_m_;
-    L.vel_n_mps = Cz * L.vel_n_mps;
-    L.q_nav_from_body = (quat_from_rotvec(yaw_only) * L.q_nav_from_body).normalized();
+    const Vec3<T> lever = q_moved - r.pivot_n_m;
+    S.pos_n_m += step4 ? Vec3<T>(Cz * (lever - r.T_c_m) - lever) : Vec3<T>(Cz * lever + r.T_c_m - lever);
+    S.vel_n_mps = Cz * S.vel_n_mps;
+    S.q_nav_from_body = (quat_from_rotvec(yaw_only) * S.q_nav_from_body).normalized();
     ++counters_.applied;
+    if (step4) ++counters_.swing_applied;
     return;
   }
-  // Fused: the implied error of the left IMU's pose now, and its covariance
-  // through d(dp) = dT - [(p - pivot) x] dtheta.
+  // Fused: the implied error of the moved foot's pose now, with the fit's
+  // covariance mapped through its Jacobian.
+  using F = ErrorStateFilter<T>;
   Eigen::Matrix<T, 6, 1> z;
-  const Vec3<T> lever = lever_pos_m_ - r.pivot_n_m;
-  z.template head<3>() = C * lever + r.T_c_m - lever;
-  z.template tail<3>() = r.rot_c_rad;
-  Eigen::Matrix<T, 6, 6> G = Eigen::Matrix<T, 6, 6>::Identity();
-  G.template block<3, 3>(0, 3) = -skew(lever);
-  const Eigen::Matrix<T, 6, 6> Rm = G * r.covariance * G.transpose();
+  Eigen::Matrix<T, 6, 6> G;
+  pose_measurement(r, q_moved, step4, z, G);
+  Eigen::Matrix<T, 6, 6> Rm = G * r.covariance * G.transpose();
   if (searched) {
     // A searched fit is there because the foot's own position is known to a
     // stride at best: its position variance is opened to the search's reach
     // (half of it as sigma) so the gate judges the fit against that, not
     // against what the filter believed before it lost the magnet.
-    using F = ErrorStateFilter<T>;
-    auto& P = left.mutable_filter().covariance();
+    auto& P = moved.mutable_filter().covariance();
     const T reach = search_reach_m();
     for (int i = 0; i < 3; ++i) P(F::kPos + i, F::kPos + i) += T(0.25) * reach * reach;
   }
+  // The fit measures the difference of the two feet's errors. Both feet
+  // share it by their own uncertainty (each filter sees the other's pose
+  // covariance as measurement noise, so the gains are P_a (P_a + P_b + R)^-1
+  // and the midpoint moves only as far as one foot is less certain than the
+  // other); the cross-covariance this creates is not kept (two filters, not
+  // one joint filter): docs/relpose-fit.md. Without the split the other foot
+  // is taken as known and the moved foot follows it.
+  auto pose_block = [](const typename F::Cov& P) {
+    Eigen::Matrix<T, 6, 6> B;
+    const int idx[6] = {F::kPos, F::kPos + 1, F::kPos + 2, F::kAtt, F::kAtt + 1, F::kAtt + 2};
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) B(i, j) = P(idx[i], idx[j]);
+    return B;
+  };
+  const Eigen::Matrix<T, 6, 6> P_moved = pose_block(moved.mutable_filter().covariance());
+  const Eigen::Matrix<T, 6, 6> P_other = pose_block(other.mutable_filter().covariance());
   T nis = T(0);
-  if (left.mutable_filter().update_pose(L, z, Rm, config_.gate_chi2, &nis)) {
-    ++counters_.applied;
-  } else {
+  const Eigen::Matrix<T, 6, 6> R_moved = config_.fused_both_feet ? Eigen::Matrix<T, 6, 6>(Rm + P_other) : Rm;
+  if (!moved.mutable_filter().update_pose(moved.mutable_state(), z, R_moved, config_.gate_chi2, &nis)) {
     ++counters_.rejected_gate;
+    return;
   }
+  ++counters_.applied;
+  if (step4) ++counters_.swing_applied;
+  if (!config_.fused_both_feet) return;
+  // The other foot's share is applied at the next step: one 6-dof update per
+  // cycle keeps the worst cycle where it was (docs/firmware.md); the error
+  // it corrects does not change in 2.5 ms. Already gated, with the moved
+  // foot's update, as one measurement.
+  Eigen::Matrix<T, 6, 6> Go;
+  pose_measurement(r, q_other, !step4, other_z_, Go);
+  other_R_ = Go * r.covariance * Go.transpose() + P_moved;
+  other_foot_ = step4 ? 0 : 1;
+  (void)other;
+}
+
+template <typename T>
+Vec3<T> RelPoseCorrector<T>::correction_move(SegmentKind kind, const RelPoseFitResult<T>& r) const {
+  const Mat3<T> C = quat_from_rotvec(r.rot_c_rad).toRotationMatrix();
+  const bool step4 = kind == SegmentKind::kSensorMoving;
+  const Vec3<T> lever = (step4 ? lever_right_m_ : lever_left_m_) - r.pivot_n_m;
+  if (step4) return C.transpose() * (lever - r.T_c_m) - lever;
+  return C * lever + r.T_c_m - lever;
+}
+
+template <typename T>
+void RelPoseCorrector<T>::pose_back(int foot, const NavState<T>& now, T f, Vec3<T>& pos, Mat3<T>& C) const {
+  if (!(f > T(0))) {
+    pos = now.pos_n_m;
+    C = now.q_nav_from_body.toRotationMatrix();
+    return;
+  }
+  pos = now.pos_n_m + f * (prev_pos_m_[foot] - now.pos_n_m);
+  // nlerp: one step turns a foot by at most ~0.04 rad, where it equals slerp
+  // to 1e-4 of the angle.
+  const Quat<T>& a = now.q_nav_from_body;
+  Quat<T> b = prev_q_[foot];
+  if (a.dot(b) < T(0)) b.coeffs() = -b.coeffs();
+  Quat<T> q;
+  q.coeffs() = (T(1) - f) * a.coeffs() + f * b.coeffs();
+  C = q.normalized().toRotationMatrix();
 }
 
 template <typename T>
 bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
                                const FootOutput<T>& oL, const FootOutput<T>& oR,
-                               const Vec3<T>& mag_uT, bool mag_valid, RelPoseFitResult<T>* result) {
-  if (config_.mode == CorrectionMode::kClassical || !oL.valid || !oR.valid) return false;
+                               const Vec3<T>& mag_uT, bool mag_valid, int32_t mag_age_us,
+                               RelPoseFitResult<T>* result) {
+  if (config_.mode == CorrectionMode::kClassical || !oL.valid || !oR.valid) {
+    have_prev_ = false;
+    return false;
+  }
+  if (other_foot_ >= 0) {
+    FootNavigator<T>& o = other_foot_ == 0 ? left : right;
+    const NavState<T> before = o.state();
+    T nis = T(0);
+    o.mutable_filter().update_pose(o.mutable_state(), other_z_, other_R_, T(1e30), &nis);
+    // The previous step's pose (the interpolation's other end) moves with it.
+    prev_pos_m_[other_foot_] += o.state().pos_n_m - before.pos_n_m;
+    prev_q_[other_foot_] =
+        (o.state().q_nav_from_body * before.q_nav_from_body.conjugate() * prev_q_[other_foot_]).normalized();
+    other_foot_ = -1;
+  }
+  T f = T(0);
+  const int64_t dt_us = oR.time_us - prev_time_us_;
+  if (have_prev_ && mag_age_us > 0 && dt_us > 0) {
+    f = T(mag_age_us) / T(dt_us);
+    if (f > T(1)) f = T(1);
+  }
+  const bool ran = step_at(left, right, oL, oR, mag_uT, mag_valid, f, result);
+  have_prev_ = true;
+  prev_time_us_ = oR.time_us;
+  prev_pos_m_[0] = left.state().pos_n_m;
+  prev_q_[0] = left.state().q_nav_from_body;
+  prev_pos_m_[1] = right.state().pos_n_m;
+  prev_q_[1] = right.state().q_nav_from_body;
+  return ran;
+}
+
+template <typename T>
+bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& right, const FootOutput<T>& oL,
+                                  const FootOutput<T>& oR, const Vec3<T>& mag_uT, bool mag_valid, T back,
+                                  RelPoseFitResult<T>* result) {
   if (!merged_) {
     if (oL.aligned && oR.aligned && oL.in_stance && oR.in_stance) merge_frames(left, right);
     return false;
   }
   if (oR.event == StanceEvent::kStanceStart) segment_.clear();
-  if (oR.in_stance && mag_valid) {
+  if (oL.event == StanceEvent::kStanceStart) swing_segment_.clear();
+  const bool swing_fits = config_.sensor_swing_fits && !searching_;
+  if (mag_valid && (oR.in_stance || (swing_fits && oL.in_stance))) {
     RelPoseSample<T> s;
-    const NavState<T>& R = right.state();
-    const NavState<T>& L = left.state();
-    const Mat3<T> CR = R.q_nav_from_body.toRotationMatrix();
-    const Mat3<T> CL = L.q_nav_from_body.toRotationMatrix();
-    s.sensor_pos_n_m = R.pos_n_m + CR * config_.magnetometer_pos_right_body_m;
+    Vec3<T> pR, pL;
+    Mat3<T> CR, CL;
+    pose_back(1, right.state(), back, pR, CR);
+    pose_back(0, left.state(), back, pL, CL);
+    s.sensor_pos_n_m = pR + CR * config_.magnetometer_pos_right_body_m;
     s.C_nav_from_sensor = CR;
-    s.magnet_pos_n_m = L.pos_n_m + CL * config_.magnet_pos_left_body_m;
+    s.magnet_pos_n_m = pL + CL * config_.magnet_pos_left_body_m;
     s.C_nav_from_magnet = CL * config_.C_left_body_from_magnet;
     s.field_uT = mag_uT;
-    segment_.push(s);
+    if (oR.in_stance) segment_.push(s);
+    if (swing_fits && oL.in_stance) swing_segment_.push(s);
   }
+  // Which segment ends here (the magnetometer foot's first when both do).
+  SegmentBuffer<T>* ended = nullptr;
+  if (oR.event == StanceEvent::kStanceEnd) {
+    ended = &segment_;
+  } else if (oL.event == StanceEvent::kStanceEnd && swing_fits) {
+    ended = &swing_segment_;
+  }
+  if (oL.event == StanceEvent::kStanceEnd && ended == &segment_) swing_segment_.clear();
   if (config_.apply_delay_samples > 0) {
     bool ran = false;
     if (due_in_ > 0 && --due_in_ == 0) {
@@ -118,8 +252,9 @@ bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
         // The error the fit measured is the one at the stance end: the
         // lever of its rotation is where the foot was then (the foot's own
         // drift over the delay is small next to the fit's uncertainty).
-        lever_pos_m_ = pending_left_pos_m_;
-        finish(left, pending_result_, pending_search_, result);
+        lever_left_m_ = pending_left_pos_m_;
+        lever_right_m_ = pending_right_pos_m_;
+        finish(left, right, pending_.kind(), pending_result_, pending_search_, result);
         ran = true;
       } else {
         ++counters_.late;  // still running: its buffer frees when it is done
@@ -128,28 +263,33 @@ bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
     if (due_in_ < 0 && handoff_.load(std::memory_order_acquire) == kDone) {
       handoff_.store(kIdle, std::memory_order_release);  // a late result, dropped
     }
-    if (oR.event != StanceEvent::kStanceEnd) return ran;
+    if (!ended) return ran;
     if (handoff_.load(std::memory_order_acquire) != kIdle || due_in_ > 0) {
       ++counters_.busy;
-      segment_.clear();
+      ended->clear();
       return ran;
     }
-    pending_ = segment_;
-    segment_.clear();
+    const bool still = ended == &segment_;
+    pending_ = *ended;
+    ended->clear();
     pending_left_pos_m_ = left.state().pos_n_m;
-    pending_search_ = searching_;
-    pending_cursor_ = searching_ ? take_search_cursor() : 0;
+    pending_right_pos_m_ = right.state().pos_n_m;
+    pending_search_ = still && searching_;
+    pending_cursor_ = pending_search_ ? take_search_cursor() : 0;
     due_in_ = config_.apply_delay_samples;
     handoff_.store(kQueued, std::memory_order_release);
     if (config_.fit_in_step) run_pending_fit();
     return ran;
   }
-  if (oR.event != StanceEvent::kStanceEnd) return false;
-  const bool search = searching_;
-  const RelPoseFitResult<T> r = run_fit(segment_, search, search ? take_search_cursor() : 0);
-  segment_.clear();
-  lever_pos_m_ = left.state().pos_n_m;
-  finish(left, r, search, result);
+  if (!ended) return false;
+  const bool still = ended == &segment_;
+  const bool search = still && searching_;
+  const RelPoseFitResult<T> r = run_fit(*ended, search, search ? take_search_cursor() : 0);
+  const SegmentKind kind = ended->kind();
+  ended->clear();
+  lever_left_m_ = left.state().pos_n_m;
+  lever_right_m_ = right.state().pos_n_m;
+  finish(left, right, kind, r, search, result);
   return true;
 }
 
@@ -213,9 +353,10 @@ bool RelPoseCorrector<T>::run_pending_fit() {
 }
 
 template <typename T>
-void RelPoseCorrector<T>::finish(FootNavigator<T>& left, const RelPoseFitResult<T>& r, bool searched,
-                                 RelPoseFitResult<T>* result) {
+void RelPoseCorrector<T>::finish(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind,
+                                 const RelPoseFitResult<T>& r, bool searched, RelPoseFitResult<T>* result) {
   ++counters_.fits;
+  if (kind == SegmentKind::kSensorMoving) ++counters_.swing_fits;
   if (searched) ++counters_.searched;
   // The window is judged before this fit counts against it.
   T limit = reacquire_fits_ > 0 ? config_.reacquire_correction_m : config_.max_correction_m;
@@ -224,19 +365,20 @@ void RelPoseCorrector<T>::finish(FootNavigator<T>& left, const RelPoseFitResult<
   ++counters_.by_status[static_cast<int>(r.status) % 5];
   bool landed = false;
   if (r.status == FitStatus::kOk) {
-    const Vec3<T> lever = lever_pos_m_ - r.pivot_n_m;
-    const Vec3<T> move =
-        quat_from_rotvec(r.rot_c_rad).toRotationMatrix() * lever + r.T_c_m - lever;
-    if (move.norm() > limit || r.rot_c_rad.norm() > config_.max_correction_rad) {
+    if (correction_move(kind, r).norm() > limit || r.rot_c_rad.norm() > config_.max_correction_rad) {
       ++counters_.rejected_size;
     } else {
       const uint32_t before = counters_.applied;
-      apply(left, r, searched);
+      apply(left, right, kind, r, searched);
       landed = counters_.applied > before;
     }
   } else {
     ++counters_.rejected_fit;
   }
+  if (result) *result = r;
+  // The lock (and the search) follow the magnet foot's fits only: a step-4
+  // fit is not run while searching, and its corrections are of the other foot.
+  if (kind == SegmentKind::kSensorMoving) return;
   if (landed) {
     searching_ = false;
     failures_in_row_ = 0;
@@ -245,7 +387,6 @@ void RelPoseCorrector<T>::finish(FootNavigator<T>& left, const RelPoseFitResult<
     // search_after_failures fits in a row that did not land, search.
     searching_ = true;
   }
-  if (result) *result = r;
 }
 
 template class RelPoseCorrector<float>;

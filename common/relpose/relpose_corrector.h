@@ -10,17 +10,22 @@
 // Segments: while the right (magnetometer) foot stands, every magnetometer
 // sample is buffered with both feet's poses; at its stance end the fit runs
 // (METHOD.md step 3: at the end of the non-magnet foot's zero-velocity phase
-// the magnet foot is corrected). The opposite case (step 4, the magnetometer
-// moving past a still magnet) needs the ambient field in the navigation frame
-// and is not implemented yet.
+// the magnet foot is corrected). Step 4, the opposite case: while the left
+// (magnet) foot stands, the magnetometer swings past it; at the left stance
+// end the same fit (its ambient now R_s' e + o, SegmentKind::kSensorMoving)
+// corrects the magnetometer foot relative to the magnet foot. With both, each
+// swing is bracketed by a fit against the standing foot, so a foot's swing
+// error is measured and removed instead of only the difference of the two
+// feet's errors (docs/relpose-fit.md, "Step 4").
 //
 // Modes:
 //   patent  the magnet foot is moved by T_c and rotated by C_c (about the
 //           segment's first magnet position), as the document writes it;
-//   fused   T_c/C_c with the fit's covariance is a measurement of the magnet
-//           foot's position and attitude error in its filter, gated by a
-//           chi-square test on the innovation. The other foot's errors are
-//           treated as known (no joint filter yet): say so in results.
+//   fused   T_c/C_c with the fit's covariance is a measurement of the
+//           difference of the two feet's pose errors, gated by a chi-square
+//           test on the innovation; both feet take their share by their
+//           covariances (fused_both_feet; no joint filter: the
+//           cross-covariance is not kept).
 //
 // Scheduling: a fit costs ~100x a navigation step, so the firmware cannot run
 // it inside the fixed-rate step without making samples late. With
@@ -81,6 +86,15 @@ struct RelPoseConfig {
   // The same search once this many fits in a row have not landed after the
   // correction had held (a lost lock, whatever lost it).
   int search_after_failures = 3;
+  // METHOD.md step 4 (the magnetometer foot corrected at the magnet foot's
+  // stance end). Not run while searching: the lock is unknown then. Off by
+  // default: measured, it gains a little horizontally in fused mode and
+  // loses in height and in patent mode (docs/relpose-fit.md, "Step 4").
+  bool sensor_swing_fits = false;
+  // Fused mode: both feet take their share of each correction (see apply()).
+  bool fused_both_feet = true;
+  // Patent mode, step 4: also turn the magnetometer foot by the fit's yaw.
+  bool patent_step4_yaw = false;
   // 0: fit and apply at the stance end, in the step. > 0: see "Scheduling".
   int apply_delay_samples = 0;
   bool fit_in_step = true;  // with a delay: run the fit inside step() anyway
@@ -92,6 +106,7 @@ struct RelPoseCounters {
   uint32_t late = 0;  // deferred fits not finished by their apply step (dropped)
   uint32_t busy = 0;  // segments dropped because the previous fit was still running
   uint32_t searched = 0;  // segments searched after an outage (several fits each)
+  uint32_t swing_fits = 0, swing_applied = 0;  // step 4's share of fits / applied
   uint32_t by_status[5] = {0, 0, 0, 0, 0};  // indexed by FitStatus
 };
 
@@ -102,9 +117,12 @@ class RelPoseCorrector {
 
   // Called once per pipeline step with both feet's outputs for the same
   // sample and that sample's magnetometer reading (valid false if none).
-  // May change the left foot's state. Returns the fit result when a fit ran.
+  // May change either foot's state. Returns the fit result when a fit ran.
+  // mag_age_us: how long before the outputs' instant the reading was taken
+  // (PipelineInput::mag_age_us); both feet's poses are interpolated back to
+  // it between the previous step's and this step's states.
   bool step(FootNavigator<T>& left, FootNavigator<T>& right, const FootOutput<T>& out_left,
-            const FootOutput<T>& out_right, const Vec3<T>& mag_uT, bool mag_valid,
+            const FootOutput<T>& out_right, const Vec3<T>& mag_uT, bool mag_valid, int32_t mag_age_us,
             RelPoseFitResult<T>* result);
 
   // The deferred fit (apply_delay_samples > 0): true if one was waiting and
@@ -128,7 +146,10 @@ class RelPoseCorrector {
   }
   // The magnet foot restarted after its outage (FootOutput::restarted).
   void note_restart() {
+    have_prev_ = false;
+    other_foot_ = -1;
     segment_.clear();
+    swing_segment_.clear();
     due_in_ = -1;  // a running deferred fit finishes into nothing (dropped as late)
   }
   bool searching() const { return searching_; }
@@ -138,11 +159,24 @@ class RelPoseCorrector {
 
  private:
   enum Handoff : uint8_t { kIdle = 0, kQueued = 1, kDone = 2 };
+  bool step_at(FootNavigator<T>& left, FootNavigator<T>& right, const FootOutput<T>& oL, const FootOutput<T>& oR,
+               const Vec3<T>& mag_uT, bool mag_valid, T back_fraction, RelPoseFitResult<T>* result);
+  // A foot's pose back_fraction of the way from this step's state to the
+  // previous step's (the reading's instant).
+  void pose_back(int foot, const NavState<T>& now, T back_fraction, Vec3<T>& pos, Mat3<T>& C) const;
   void merge_frames(FootNavigator<T>& left, const FootNavigator<T>& right);
-  void apply(FootNavigator<T>& left, const RelPoseFitResult<T>& r, bool searched);
+  void apply(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind, const RelPoseFitResult<T>& r,
+             bool searched);
+  // The pose error of a foot at q implied by the fit (moved by G, or by G^-1
+  // when inverse), and its Jacobian with respect to [T_c; rot].
+  static void pose_measurement(const RelPoseFitResult<T>& r, const Vec3<T>& q, bool inverse,
+                               Eigen::Matrix<T, 6, 1>& z, Eigen::Matrix<T, 6, 6>& G);
   // How far along the travel the search reaches.
   T search_reach_m() const { return T(config_.search_steps) * config_.search_step_m; }
-  void finish(FootNavigator<T>& left, const RelPoseFitResult<T>& r, bool searched, RelPoseFitResult<T>* result);
+  void finish(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind, const RelPoseFitResult<T>& r,
+              bool searched, RelPoseFitResult<T>* result);
+  // The magnet's correction as a move of the foot at lever_pos_m_ (either kind).
+  Vec3<T> correction_move(SegmentKind kind, const RelPoseFitResult<T>& r) const;
   RelPoseFitResult<T> run_fit(const SegmentBuffer<T>& seg, bool search, int cursor) const;
   int search_pattern_size() const { return 2 * (config_.search_steps + config_.search_cross_steps); }
   // Where the next searched segment starts in the pattern (step context).
@@ -155,7 +189,8 @@ class RelPoseCorrector {
 
   RelPoseConfig<T> config_;
   RelPoseFit<T> fit_;
-  SegmentBuffer<T> segment_;
+  SegmentBuffer<T> segment_{SegmentKind::kSensorStill};
+  SegmentBuffer<T> swing_segment_{SegmentKind::kSensorMoving};
   bool merged_ = false;
   RelPoseCounters counters_;
   // Deferred fit: written by step() only while kIdle, by run_pending_fit()
@@ -170,8 +205,19 @@ class RelPoseCorrector {
   bool pending_search_ = false;   // searching_ when the pending segment was queued
   int pending_cursor_ = 0;        // and where in the pattern its search starts
   int search_cursor_ = 0;
-  Vec3<T> pending_left_pos_m_ = Vec3<T>::Zero();  // the magnet foot at the queued stance end
-  Vec3<T> lever_pos_m_ = Vec3<T>::Zero();         // the position the correction's rotation acts about
+  // Both feet at the queued stance end, and at the stance end whose fit is
+  // being applied (where the correction's rotation acts about).
+  Vec3<T> pending_left_pos_m_ = Vec3<T>::Zero(), pending_right_pos_m_ = Vec3<T>::Zero();
+  Vec3<T> lever_left_m_ = Vec3<T>::Zero(), lever_right_m_ = Vec3<T>::Zero();
+  // The other foot's share of the last fused correction, due next step.
+  int other_foot_ = -1;
+  Eigen::Matrix<T, 6, 1> other_z_ = Eigen::Matrix<T, 6, 1>::Zero();
+  Eigen::Matrix<T, 6, 6> other_R_ = Eigen::Matrix<T, 6, 6>::Zero();
+  // Both feet's states at the previous step (after its corrections).
+  bool have_prev_ = false;
+  int64_t prev_time_us_ = 0;
+  Vec3<T> prev_pos_m_[2] = {Vec3<T>::Zero(), Vec3<T>::Zero()};
+  Quat<T> prev_q_[2] = {Quat<T>::Identity(), Quat<T>::Identity()};
 };
 
 extern template class RelPoseCorrector<float>;

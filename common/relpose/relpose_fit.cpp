@@ -43,6 +43,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   using Mat6 = Eigen::Matrix<T, 6, 6>;
   using Vec6 = Eigen::Matrix<T, 6, 1>;
   RelPoseFitResult<T> out;
+  out.kind = seg.kind();
   const int n = seg.size();
   if (n < config_.min_samples) return out;
   out.pivot_n_m = seg[0].magnet_pos_n_m;
@@ -86,9 +87,21 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     Mat6 H;
     Vec6 g;
     T cost;
-    Vec3<T> ambient;
+    T data_cost;          // cost without the prior and the ridge (the rms)
+    Vec3<T> ambient;      // c (still sensor) or o (moving sensor), sensor axes
+    Vec3<T> ambient_nav;  // e (moving sensor), navigation frame
+    Vec6 beta;            // (e; o), moving sensor
     bool ok;
   };
+  // Step 4's ambient R_s,i' e + o is linear in (e, o): A_i = [R_s,i' I]. Its
+  // elimination needs the sums below besides the centring sums; variant B
+  // keeps its scalar constant (|e| with the hard iron calibrated out).
+  const T kEarthRidge = T(1e-6);
+  const bool moving = seg.kind() == SegmentKind::kSensorMoving && config_.variant == FitVariant::kFieldMatching;
+  // The moving-sensor sums are taken about the last pass's (e, o): the
+  // ambient is ~50 uT against sub-uT residuals, and in float the reduced cost
+  // would otherwise be lost in the cancellation of squares.
+  Vec6 beta0 = Vec6::Zero();
   // Residuals of the last accumulate(), for the robust weights.
   Vec3<T> res[SegmentBuffer<T>::kCapacity];
   auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc, const Vec3<T>& rv) {
@@ -98,7 +111,12 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     Eigen::Matrix<T, 3, 6> Jsum = Eigen::Matrix<T, 3, 6>::Zero();
     Vec3<T> rsum = Vec3<T>::Zero();
     T wsum = T(0), rr = T(0);
+    Mat3<T> Rsum = Mat3<T>::Zero();  // sum w R_s            (moving only)
+    Eigen::Matrix<T, 3, 6> RJsum = Eigen::Matrix<T, 3, 6>::Zero();  // sum w R_s J
+    Vec3<T> Rrsum = Vec3<T>::Zero();  // sum w R_s r
     N.ok = true;
+    N.ambient_nav.setZero();
+    N.beta.setZero();
     for (int i = 0; i < n; ++i) {
       if (!use[i]) continue;
       Vec3<T> b;
@@ -124,6 +142,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
         r = Vec3<T>(e, T(0), T(0));
       }
       res[i] = r;
+      if (moving) r -= seg[i].C_nav_from_sensor.transpose() * beta0.template head<3>() + beta0.template tail<3>();
       const T w = weight[i] * info[i];
       JtJ.noalias() += w * J.transpose().lazyProduct(J);
       Jtr.noalias() += w * J.transpose().lazyProduct(r);
@@ -131,29 +150,87 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       rsum += w * r;
       rr += w * r.squaredNorm();
       wsum += w;
+      if (moving) {
+        const Mat3<T>& Rs = seg[i].C_nav_from_sensor;
+        Rsum += w * Rs;
+        RJsum.noalias() += w * Rs.lazyProduct(J);
+        Rrsum.noalias() += w * Rs.lazyProduct(r);
+      }
+    }
+    if (moving) {
+      // Reduced normal equations: with M = sum w A'A, K = sum w A'J,
+      // a = sum w A'r (A'A = [I R_s; R_s' I]), r taken about beta0:
+      // H = J'WJ - K' M^-1 K, g = J'Wr - K' M^-1 a, (e; o) = beta0 + M^-1 a.
+      // A swing turns the foot mostly about one axis, along which e and o
+      // cannot be told apart: a ridge of kEarthRidge on e gives that share
+      // to o. Larger ridges bias the rotation where the axis wanders (on a
+      // noise-free synthetic swing: 1e-3 17 mrad, 1e-4 1.7, 1e-6 0.2); a
+      // swing about one fixed axis still solves in float at 1e-6 and 1e-8.
+      const T rho = kEarthRidge * wsum;
+      Mat6 M;
+      M.template block<3, 3>(0, 0) = Mat3<T>::Identity() * (wsum + rho);
+      M.template block<3, 3>(0, 3) = Rsum;
+      M.template block<3, 3>(3, 0) = Rsum.transpose();
+      M.template block<3, 3>(3, 3) = Mat3<T>::Identity() * wsum;
+      Mat6 K;
+      K.template block<3, 6>(0, 0) = RJsum;
+      K.template block<3, 6>(3, 0) = Jsum;
+      Vec6 a_s;
+      a_s.template head<3>() = Rrsum;
+      a_s.template tail<3>() = rsum;
+      Vec6 a = a_s;  // the ridge acts on the whole e, not the step
+      a.template head<3>() -= rho * beta0.template head<3>();
+      const Eigen::LLT<Mat6> m_llt(M);
+      if (m_llt.info() != Eigen::Success) {
+        N.ok = false;
+        return N;
+      }
+      Mat6 MiK;  // column by column: no blocked solve (heap fallback)
+      for (int j = 0; j < 6; ++j) MiK.col(j) = m_llt.solve(Vec6(K.col(j)));
+      const Vec6 dbeta = m_llt.solve(a);
+      const Vec6 beta = beta0 + dbeta;
+      N.H = inv_var * (JtJ - K.transpose().lazyProduct(MiK));
+      N.g = inv_var * (Jtr - MiK.transpose().lazyProduct(a));
+      // Data part at beta: r'Wr - 2 a_s'db + db'M db, with M db = a - rho [de; 0].
+      const T de2 = dbeta.template head<3>().squaredNorm();
+      N.data_cost = inv_var * (rr - T(2) * a_s.dot(dbeta) + dbeta.dot(a) - rho * de2);
+      N.cost = N.data_cost + inv_var * rho * beta.template head<3>().squaredNorm() + prior_w * rv.squaredNorm();
+      N.ambient_nav = beta.template head<3>();
+      N.ambient = beta.template tail<3>();
+      N.beta = beta;
+      for (int j = 3; j < 6; ++j) N.H(j, j) += prior_w;
+      N.g.template tail<3>() -= prior_w * rv;
+      return N;
     }
     const Eigen::Matrix<T, 3, 6> Jm = Jsum / wsum;
     const Vec3<T> rm = rsum / wsum;
     N.H = inv_var * (JtJ - wsum * Jm.transpose().lazyProduct(Jm));
     N.g = inv_var * (Jtr - wsum * Jm.transpose().lazyProduct(rm));
-    N.cost = inv_var * (rr - wsum * rm.squaredNorm()) + prior_w * rv.squaredNorm();
+    N.data_cost = inv_var * (rr - wsum * rm.squaredNorm());
+    N.cost = N.data_cost + prior_w * rv.squaredNorm();
     N.ambient = rm;
     for (int j = 3; j < 6; ++j) N.H(j, j) += prior_w;
     N.g.template tail<3>() -= prior_w * rv;
     return N;
   };
   // Huber weights from the residuals of the accepted linearisation point.
-  auto refresh_weights = [&](const Vec3<T>& ambient) {
+  auto refresh_weights = [&](const Normal& Nw) {
     const T k = config_.huber_k;
     for (int i = 0; i < n; ++i) {
       if (!use[i]) continue;
-      const T e = (res[i] - ambient).norm() * std::sqrt(info[i]) / config_.noise_uT;
+      Vec3<T> c = Nw.ambient;
+      if (moving) c += seg[i].C_nav_from_sensor.transpose() * Nw.ambient_nav;
+      const T e = (res[i] - c).norm() * std::sqrt(info[i]) / config_.noise_uT;
       weight[i] = e <= k ? T(1) : k / e;
     }
   };
 
   Normal N = accumulate(T_c, C_c, rot);
-  refresh_weights(N.ambient);
+  if (N.ok && moving) {
+    beta0 = N.beta;  // again about the ambient just found
+    N = accumulate(T_c, C_c, rot);
+  }
+  refresh_weights(N);
   if (!N.ok) return out;
   T lambda = config_.lambda0;
   T last_step = T(0);
@@ -179,11 +256,12 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       // The trial pass already linearised at the new point (with the current
       // weights); only the robust weights are refreshed from its residuals.
       N = Nt;
-      refresh_weights(N.ambient);
+      refresh_weights(N);
       // Relinearise under the new weights: the next trial is judged by the
       // cost these weights give (found by the Ceres cross-check: comparing
       // against the old weights' cost stopped half the fits short of the
       // optimum, up to 9 mm and 40 mrad away).
+      beta0 = N.beta;
       N = accumulate(T_c, C_c, rot);
       lambda *= T(0.1);
       last_step = dx.norm();
@@ -196,12 +274,13 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   out.T_c_m = T_c;
   out.rot_c_rad = rotvec_from_quat(Quat<T>(C_c).normalized());
   out.ambient_sensor_uT = N.ambient;
+  out.ambient_nav_uT = N.ambient_nav;
   T wsum = T(0);
   for (int i = 0; i < n; ++i) wsum += use[i] ? weight[i] * info[i] : T(0);
   // Weighted rms residual in units of each sample's sigma (1 when the model
   // explains the readings to their noise), and in uT at the sensor's noise.
   const T dof = config_.variant == FitVariant::kGeomagneticResidual ? T(1) : T(3);
-  const T rms_norm = std::sqrt(std::fmax(T(0), N.cost - prior_w * rot.squaredNorm()) / (dof * wsum));
+  const T rms_norm = std::sqrt(std::fmax(T(0), N.data_cost) / (dof * wsum));
   out.rms_uT = rms_norm * config_.noise_uT;
   const Eigen::LLT<Mat6> llt(N.H);
   if (llt.info() != Eigen::Success) {

@@ -50,6 +50,15 @@ struct RelPoseSample {
   Vec3<T> field_uT = Vec3<T>::Zero();
 };
 
+// Which foot stands still during the segment. kSensorStill: METHOD.md step 3,
+// the magnetometer boot stands while the magnet boot swings past; the ambient
+// field (Earth, anomalies, hard iron) is one constant vector in sensor axes.
+// kSensorMoving: step 4, the magnet boot stands while the magnetometer swings
+// past it; the sensor turns through the Earth field, so the ambient in sensor
+// axes is R_s,i' e + o (e the field in the navigation frame, o the hard iron),
+// both eliminated as linear nuisance parameters (docs/relpose-fit.md).
+enum class SegmentKind : uint8_t { kSensorStill = 0, kSensorMoving = 1 };
+
 // Fixed-capacity segment. When a segment is longer than kCapacity magnetometer
 // samples (a stop: both feet still for seconds), every second sample is
 // dropped and the stride doubles, so the buffer always spans the whole
@@ -57,9 +66,11 @@ struct RelPoseSample {
 template <typename T>
 class SegmentBuffer {
  public:
-  static constexpr int kCapacity = 192;  // ~1.2 s at 155 Hz before thinning
+  static constexpr int kCapacity = 128;  // ~0.83 s at 155 Hz before thinning (three buffers: RAM)
+  explicit SegmentBuffer(SegmentKind kind = SegmentKind::kSensorStill) : kind_(kind) {}
   void clear() { count_ = 0; stride_ = 1; phase_ = 0; }
   void push(const RelPoseSample<T>& s);
+  SegmentKind kind() const { return kind_; }
   int size() const { return count_; }
   int stride() const { return stride_; }
   const RelPoseSample<T>& operator[](int i) const { return samples_[i]; }
@@ -67,6 +78,7 @@ class SegmentBuffer {
  private:
   RelPoseSample<T> samples_[kCapacity];
   int count_ = 0, stride_ = 1, phase_ = 0;
+  SegmentKind kind_ = SegmentKind::kSensorStill;
 };
 
 enum class FitStatus : uint8_t {
@@ -108,11 +120,15 @@ struct RelPoseFitResult {
   Vec3<T> T_c_m = Vec3<T>::Zero();
   Vec3<T> rot_c_rad = Vec3<T>::Zero();  // C_c = exp([rot x])
   Eigen::Matrix<T, 6, 6> covariance = Eigen::Matrix<T, 6, 6>::Zero();  // [T_c; rot]
-  Vec3<T> ambient_sensor_uT = Vec3<T>::Zero();  // eliminated constant c
+  // Eliminated ambient: kSensorStill the constant c; kSensorMoving the hard
+  // iron o, with the field in the navigation frame in ambient_nav_uT.
+  Vec3<T> ambient_sensor_uT = Vec3<T>::Zero();
+  Vec3<T> ambient_nav_uT = Vec3<T>::Zero();
   T rms_uT = T(0);
   int used_samples = 0;
   int iterations = 0;
   Vec3<T> pivot_n_m = Vec3<T>::Zero();  // p_0
+  SegmentKind kind = SegmentKind::kSensorStill;  // the segment's (step 3 or 4)
 };
 
 template <typename T>

@@ -40,7 +40,11 @@ bool SilSensorSource::read_sample(PipelineInput<float>& in, uint16_t* faults) {
     const float b[3] = {s.mag_uT.x(), s.mag_uT.y(), s.mag_uT.z()};
     emul_.mag.set_field(b);
   }
-  return io_.read_sample(in, faults);
+  const bool ok = io_.read_sample(in, faults);
+  // The data-ready instant: on the boot a timer captures the magnetometer's
+  // DRDY edge; here the stream carries it (the emulator has no clock).
+  if (in.mag_valid) in.mag_age_us = s.mag_age_us;
+  return ok;
 }
 
 }  // namespace magstride

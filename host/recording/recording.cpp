@@ -176,11 +176,27 @@ bool load_foot(const CsvTable& t, const std::string& prefix, FootData& foot) {
     foot.has_mag = true;
     foot.mag_uT.resize(t.rows);
     for (size_t r = 0; r < t.rows; ++r) foot.mag_uT[r] = Eigen::Vector3d(t.at(r, mx), t.at(r, my), t.at(r, mz));
+    const int mt = t.col(prefix + "mag_t_s");
+    if (mt >= 0) {
+      foot.has_mag_time = true;
+      foot.mag_time_us.resize(t.rows);
+      for (size_t r = 0; r < t.rows; ++r) {
+        const double v = t.at(r, mt);
+        foot.mag_time_us[r] = std::isfinite(v) ? int64_t(std::llround(v * 1e6)) : INT64_MIN;
+      }
+    }
   }
   return true;
 }
 
 }  // namespace
+
+int32_t mag_age_us(const Recording& rec, size_t k) {
+  const FootData& f = rec.feet[1];
+  if (!f.has_mag_time || k >= f.mag_time_us.size() || f.mag_time_us[k] == INT64_MIN) return 0;
+  const int64_t age = rec.time_us[k] - f.mag_time_us[k];
+  return int32_t(age < 0 ? 0 : (age > 65535 ? 65535 : age));
+}
 
 bool load_recording(const std::string& path, Recording& rec, std::string& error) {
   rec = Recording();

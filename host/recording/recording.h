@@ -60,7 +60,16 @@ struct FootData {
   std::vector<uint8_t> gt_stance;
   bool has_mag = false;
   std::vector<Eigen::Vector3d> mag_uT;  // NaN where the magnetometer had no sample
+  // The magnetometer sample's own instant (`mag_t_s`), where the recording
+  // has it: a sample is taken up to one IMU period before its row.
+  bool has_mag_time = false;
+  std::vector<int64_t> mag_time_us;  // INT64_MIN where unknown
 };
+
+struct Recording;
+// How long before row k's time the magnetometer took row k's sample (us,
+// 0..65535), 0 where the recording does not say (PipelineInput::mag_age_us).
+int32_t mag_age_us(const Recording& rec, size_t k);
 
 struct Recording {
   std::string path;

@@ -93,5 +93,59 @@ TEST(MagnetCorrection, RelativePoseOfTheFeetIsHeld) {
   }
 }
 
+// METHOD.md steps 3-4 as a chain: each swing is fitted against the standing
+// foot, so on ideal sensors (no noise, bias, soft iron or anomalies, where
+// only the magnet's field is in question) the body's end error is the fits'
+// rather than the integration's. Measured on 4 other seeds: patent with
+// step 4 0.005-0.008 m against classical 0.038-0.042 m; without step 4
+// patent stays at 0.035-0.041 m.
+TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
+  for (int seed : {8675, 309}) {
+    const std::string out = testing::simulate("straight59", seed, "--ideal --anomaly-uT 0 0");
+    rec::Recording r;
+    std::string err;
+    ASSERT_TRUE(rec::load_recording(out, r, err)) << err;
+    eval::EvalOptions classical, chain;
+    chain.mode = CorrectionMode::kPatent;
+    chain.params = {{"step4", 1.0}};
+    eval::EvalResult rc, rp;
+    ASSERT_TRUE(eval::evaluate(r, classical, rc, err)) << err;
+    ASSERT_TRUE(eval::evaluate(r, chain, rp, err)) << err;
+    EXPECT_GT(rp.fits.swing_applied, 30u) << seed;
+    const double ec = rc.metrics["horizontal_end_error_m"].get<double>();
+    const double ep = rp.metrics["horizontal_end_error_m"].get<double>();
+    EXPECT_LT(ep, 0.5 * ec) << "seed " << seed << ": classical " << ec << " m, steps 3-4 " << ep << " m";
+    EXPECT_LT(ep, 0.02) << seed;
+  }
+}
+
+// A magnetometer reading is up to one IMU period older than the row it comes
+// with; the fit takes both feet's poses at the reading's own instant. On
+// ideal sensors the step-3 fits then explain the readings to the finite
+// magnet's error alone (measured: median rms 0.01 uT, against 0.08 uT with
+// the instant ignored).
+TEST(MagnetCorrection, ReadingsAreFittedAtTheirOwnInstant) {
+  const std::string out = testing::simulate("straight59", 2357, "--ideal --anomaly-uT 0 0");
+  rec::Recording r;
+  std::string err;
+  ASSERT_TRUE(rec::load_recording(out, r, err)) << err;
+  ASSERT_TRUE(r.feet[1].has_mag_time);
+  eval::EvalOptions opt;
+  opt.mode = CorrectionMode::kFused;
+  auto median_rms = [&](const rec::Recording& rec) {
+    eval::EvalResult res;
+    EXPECT_TRUE(eval::evaluate(rec, opt, res, err)) << err;
+    std::vector<double> rms;
+    for (const auto& f : res.fit_log)
+      if (f.kind == 0 && f.status == 0) rms.push_back(f.rms_uT);
+    EXPECT_GT(rms.size(), 30u);
+    return rms.empty() ? 1e9 : median(rms);
+  };
+  const double timed = median_rms(r);
+  r.feet[1].has_mag_time = false;
+  const double untimed = median_rms(r);
+  EXPECT_LT(timed, 0.5 * untimed) << "timed " << timed << " uT, untimed " << untimed << " uT";
+}
+
 }  // namespace
 }  // namespace magstride

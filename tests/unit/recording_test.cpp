@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include "common/protocol/sil_stream.h"
 #include "host/recording/recording.h"
 #include "tools/eval/evaluation.h"
 
@@ -132,6 +133,56 @@ TEST(SensorParams, MatchedByModelAndCheckedByName) {
   EXPECT_FALSE(eval::find_sensor_params(dir, "Other IMU", path, p, err));
   EXPECT_NE(err.find("b.nav: unknown parameter 'no_such_parameter'"), std::string::npos) << err;
   EXPECT_FALSE(eval::find_sensor_params(dir + "/missing", "Other IMU", path, p, err));
+  std::filesystem::remove_all(dir);
+}
+
+// The magnetometer's sample instant travels in the SIL record (bytes 69-70)
+// and in the recording (`r_mag_t_s`): what the fit needs to take both feet's
+// poses when the reading was taken.
+TEST(SilStream, RecordCarriesTheMagnetometerAge) {
+  PipelineInput<float> in;
+  in.time_us = 123456789;
+  in.mag_valid = true;
+  in.mag_uT = Vec3<float>(10.f, -20.f, 30.f);
+  in.mag_age_us = 1234;
+  uint8_t rec_bytes[SilHeader::kRecordBytes];
+  encode_sil_record(in, rec_bytes);
+  PipelineInput<float> out;
+  ASSERT_TRUE(decode_sil_record(rec_bytes, out));
+  EXPECT_EQ(out.time_us, in.time_us);
+  EXPECT_TRUE(out.mag_valid);
+  EXPECT_EQ(out.mag_age_us, 1234);
+  in.mag_age_us = 100000;  // beyond u16: held at the most it can say
+  encode_sil_record(in, rec_bytes);
+  ASSERT_TRUE(decode_sil_record(rec_bytes, out));
+  EXPECT_EQ(out.mag_age_us, 65535);
+  rec_bytes[69] = rec_bytes[70] = 0;  // a file from before the field: taken at the record's time
+  ASSERT_TRUE(decode_sil_record(rec_bytes, out));
+  EXPECT_EQ(out.mag_age_us, 0);
+  in.mag_valid = false;  // no reading, no age
+  encode_sil_record(in, rec_bytes);
+  ASSERT_TRUE(decode_sil_record(rec_bytes, out));
+  EXPECT_EQ(out.mag_age_us, 0);
+}
+
+TEST(Recording, MagnetometerInstantGivesTheReadingsAge) {
+  const std::string dir = ::testing::TempDir() + "/magtime_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/two.csv";
+  {
+    std::ofstream f(path);
+    f << "t_s,r_ax_mps2,r_ay_mps2,r_az_mps2,r_gx_radps,r_gy_radps,r_gz_radps,r_mx_uT,r_my_uT,r_mz_uT,r_mag_t_s\n";
+    f << "0.0025,0,0,9.8,0,0,0,1,2,3,0.0011\n";
+    f << "0.0050,0,0,9.8,0,0,0,nan,nan,nan,nan\n";
+    f << "0.0075,0,0,9.8,0,0,0,1,2,3,0.0075\n";
+  }
+  rec::Recording r;
+  std::string err;
+  ASSERT_TRUE(rec::load_recording(path, r, err)) << err;
+  ASSERT_TRUE(r.feet[1].has_mag_time);
+  EXPECT_EQ(rec::mag_age_us(r, 0), 1400);
+  EXPECT_EQ(rec::mag_age_us(r, 1), 0);
+  EXPECT_EQ(rec::mag_age_us(r, 2), 0);
   std::filesystem::remove_all(dir);
 }
 

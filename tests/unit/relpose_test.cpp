@@ -3,6 +3,7 @@
 // simulator's finite cylinder as truth (model mismatch included), and the
 // rejections that keep a bad correction from being applied.
 #include <cmath>
+#include <cstdio>
 #include <algorithm>
 #include <vector>
 
@@ -160,6 +161,93 @@ TEST(RelPoseFit, FloatMatchesDouble) {
   ASSERT_EQ(rd.status, FitStatus::kOk);
   ASSERT_EQ(rf.status, FitStatus::kOk);
   EXPECT_LT((rd.T_c_m - rf.T_c_m.cast<double>()).norm(), 5e-4);
+}
+
+// METHOD.md step 4: the magnetometer boot swings past the still magnet boot,
+// turning through the Earth field (ambient R_s' e + o, not constant). The
+// error is on the sensor's track (as the INS makes it); the fit's correction
+// of the magnet, inverted, must put the sensor back.
+struct SensorSwing {
+  SegmentBuffer<double> estimated{SegmentKind::kSensorMoving};
+  std::vector<Vector3d> true_sensor;
+  std::vector<Matrix3d> true_C_sensor;
+};
+
+SensorSwing make_sensor_swing(sim::Rng& rng, const Vector3d& err_T, const Vector3d& err_rot, double lateral_m,
+                              double noise_uT, const Vector3d& earth_n_uT, const Vector3d& hard_iron_uT) {
+  sim::CylinderMagnet cyl;
+  cyl.build();
+  const Matrix3d C_e = rot(err_rot);
+  const Vector3d magnet(0.1, lateral_m, 0.03);
+  const Matrix3d C_m = rot(Vector3d(0, 0, 1.2)) * rot(Vector3d(M_PI / 2, 0, 0));
+  SensorSwing sw;
+  const int n = 90;
+  Vector3d s0 = Vector3d::Zero();
+  for (int i = 0; i < n; ++i) {
+    const double f = double(i) / (n - 1);
+    const Vector3d s_true(-0.45 + 0.9 * f, 0.0, 0.06 + 0.08 * std::sin(M_PI * f));
+    // The foot pitches through the swing (toe-off up, heel-strike down).
+    const Matrix3d C_s_true = rot(Vector3d(0.02, 0.7 * std::sin(2 * M_PI * f), 0.1));
+    if (i == 0) s0 = s_true;
+    const Vector3d b = C_s_true.transpose() * (C_m * cyl.field_uT(C_m.transpose() * (s_true - magnet)));
+    RelPoseSample<double> smp;
+    smp.sensor_pos_n_m = s0 + err_T + C_e * (s_true - s0);
+    smp.C_nav_from_sensor = C_e * C_s_true;
+    smp.magnet_pos_n_m = magnet;
+    smp.C_nav_from_magnet = C_m;
+    smp.field_uT = b + C_s_true.transpose() * earth_n_uT + hard_iron_uT +
+                   Vector3d(rng.normal(noise_uT), rng.normal(noise_uT), rng.normal(noise_uT));
+    sw.estimated.push(smp);
+    sw.true_sensor.push_back(s_true);
+    sw.true_C_sensor.push_back(C_s_true);
+  }
+  return sw;
+}
+
+TEST(RelPoseFit, Step4RecoversTheSensorFootsErrorInTheEarthField) {
+  sim::Rng rng(4242);
+  const RelPoseFit<double> fit(RelPoseFitConfig<double>(), nominal_magnet());
+  const Vector3d earth(2.0, 19.0, -46.2), hard_iron(12.0, -30.0, 8.0);
+  int ok = 0;
+  std::vector<double> pos_err, yaw_err;
+  for (int trial = 0; trial < 20; ++trial) {
+    const Vector3d eT(rng.normal(0.03), rng.normal(0.03), rng.normal(0.02));
+    const Vector3d eR(rng.normal(0.02), rng.normal(0.02), rng.normal(0.04));
+    const SensorSwing sw = make_sensor_swing(rng, eT, eR, -rng.uniform(0.15, 0.25), 0.4, earth, hard_iron);
+    const auto res = fit.fit(sw.estimated);
+    EXPECT_EQ(res.kind, SegmentKind::kSensorMoving);
+    if (res.status != FitStatus::kOk) continue;
+    ++ok;
+    // The magnet moved by G, so the sensor by G^-1 (RelPoseCorrector::apply_to_sensor_foot).
+    const Matrix3d CT = rot(res.rot_c_rad).transpose();
+    const int mid = sw.estimated.size() / 2;
+    const Vector3d s_fix = res.pivot_n_m + CT * (sw.estimated[mid].sensor_pos_n_m - res.pivot_n_m - res.T_c_m);
+    pos_err.push_back((s_fix - sw.true_sensor[size_t(mid)]).norm());
+    const Matrix3d dR = (CT * sw.estimated[mid].C_nav_from_sensor) * sw.true_C_sensor[size_t(mid)].transpose();
+    yaw_err.push_back(std::fabs(rotvec_from_quat(Eigen::Quaterniond(dR)).z()));
+    EXPECT_LT(res.rms_uT, 1.0) << "trial " << trial;
+    // The ambient the fit found explains the true one at every sample (e
+    // and the hard iron separately are not determined along the swing's
+    // pitch axis, where the ridge gives the share to the hard iron).
+    double worst = 0;
+    for (int i = 0; i < sw.estimated.size(); ++i) {
+      const Vector3d fitted =
+          sw.estimated[i].C_nav_from_sensor.transpose() * res.ambient_nav_uT + res.ambient_sensor_uT;
+      const Vector3d truth = sw.true_C_sensor[size_t(i)].transpose() * earth + hard_iron;
+      worst = std::max(worst, (fitted - truth).norm());
+    }
+    EXPECT_LT(worst, 1.5) << "trial " << trial;
+  }
+  EXPECT_GE(ok, 18);
+  std::sort(pos_err.begin(), pos_err.end());
+  std::sort(yaw_err.begin(), yaw_err.end());
+  EXPECT_LT(pos_err[pos_err.size() / 2], 0.005);
+  // Measured: position 3.1 mm median (9.9 mm worst), yaw 0.014 rad median
+  // (0.027 worst): the rotation prior (0.05 rad) holds back part of the
+  // 0.04 rad yaw errors drawn here.
+  EXPECT_LT(yaw_err[yaw_err.size() / 2], 0.02);
+  std::printf("step 4, 20 swings: position error median %.4f m max %.4f m, yaw error median %.4f rad max %.4f\n",
+              pos_err[pos_err.size() / 2], pos_err.back(), yaw_err[yaw_err.size() / 2], yaw_err.back());
 }
 
 TEST(SegmentBuffer, LongSegmentsAreThinnedNotOverrun) {

@@ -18,7 +18,8 @@ error against its truth columns.
   --json              print one JSON object instead of the table
   --track FILE.csv    write the estimated track (t_s, per foot x,y,z,stance)
   --fits FILE.csv     write every T_c/C_c fit (time, segment start, status,
-                      applied, pivot, T_c, rotation; world frame when known)
+                      applied, pivot, T_c, rotation; world frame when known;
+                      kind 0 step 3 / 1 step 4, rms residual, samples used)
   --plot FILE.svg     draw top and side views against the truth
   --detector NAME     shoe (default), ared or amvd
   --threshold X       detector threshold (default depends on the detector)
@@ -46,8 +47,11 @@ error against its truth columns.
                       centered (0/1: trailing detector window)
                       fit_delay_samples (the firmware's deferred fit: the
                       correction lands this many samples after the stance end)
-                      fit_variant (0: A field matching, 1: B geomagnetic residual);
-                      SI units
+                      fit_variant (0: A field matching, 1: B geomagnetic residual),
+                      step4 (1: also fit while the magnet foot stands, METHOD.md
+                      step 4), both_feet (fused: 1 both feet share a correction,
+                      0 the corrected foot alone), patent_step4_yaw (1: patent's
+                      step 4 also turns the foot); SI units
   -h, --help          this text
 )";
 

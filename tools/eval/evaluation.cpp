@@ -68,6 +68,7 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     const bool repeat = k > 0 && rec.time_us[k] <= rec.time_us[k - 1];
     in.mag_valid = rec.feet[1].has_mag && rec.feet[1].mag_uT[k].allFinite();
     if (in.mag_valid) in.mag_uT = rec.feet[1].mag_uT[k].template cast<T>();
+    in.mag_age_us = in.mag_valid ? rec::mag_age_us(rec, k) : 0;
     for (int f = 0; f < kFootCount; ++f) {
       if (!cfg.foot_present[f]) continue;
       if (!repeat) pushed[f].push_back(k);
@@ -89,6 +90,9 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
       fr.T_c_m = o.fit.T_c_m.template cast<double>();
       fr.rot_c_rad = o.fit.rot_c_rad.template cast<double>();
       fr.pivot_m = o.fit.pivot_n_m.template cast<double>();
+      fr.kind = int(o.fit.kind);
+      fr.rms_uT = double(o.fit.rms_uT);
+      fr.used = o.fit.used_samples;
       out.fit_log.push_back(fr);
     }
     for (int f = 0; f < kFootCount; ++f) {
@@ -255,7 +259,8 @@ const std::vector<std::string>& param_names() {
       "accel_noise", "gyro_noise", "accel_bias_rw", "gyro_bias_rw", "zupt_sigma", "zaru_sigma",
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
       "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "fit_variant",
-      "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks"};
+      "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks",
+      "step4", "both_feet", "patent_step4_yaw"};
   return names;
 }
 
@@ -296,6 +301,12 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         f.detector_centered = value != 0.0;
       } else if (name == "fit_delay_samples") {
         cfg.relpose.apply_delay_samples = static_cast<int>(value);
+      } else if (name == "patent_step4_yaw") {
+        cfg.relpose.patent_step4_yaw = value != 0.0;
+      } else if (name == "both_feet") {
+        cfg.relpose.fused_both_feet = value != 0.0;
+      } else if (name == "step4") {
+        cfg.relpose.sensor_swing_fits = value != 0.0;
       } else if (name == "fit_variant") {
         cfg.relpose.fit.variant = value != 0.0 ? FitVariant::kGeomagneticResidual : FitVariant::kFieldMatching;
       } else if (double* slot = param_slot(f, name)) {
@@ -439,6 +450,7 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
     m["fits"] = {{"ran", out.fits.fits}, {"applied", out.fits.applied},
                  {"rejected_by_fit", out.fits.rejected_fit}, {"rejected_by_gate", out.fits.rejected_gate},
                  {"rejected_by_size", out.fits.rejected_size},
+                 {"step4_ran", out.fits.swing_fits}, {"step4_applied", out.fits.swing_applied},
                  {"status", {{"ok", out.fits.by_status[0]}, {"too_few_samples", out.fits.by_status[1]},
                              {"ill_conditioned", out.fits.by_status[2]}, {"not_converged", out.fits.by_status[3]},
                              {"large_residual", out.fits.by_status[4]}}}};
@@ -662,15 +674,16 @@ bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std
 bool write_fits_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path, std::string& error) {
   rec::CsvWriter w;
   if (!w.open(path, {"t_s", "segment_start_s", "status", "applied", "world", "pivot_x_m", "pivot_y_m", "pivot_z_m",
-                     "tc_x_m", "tc_y_m", "tc_z_m", "rot_x_rad", "rot_y_rad", "rot_z_rad"},
-              {6, 6, 0, 0, 0, 5, 5, 5, 5, 5, 5, 6, 6, 6}, error))
+                     "tc_x_m", "tc_y_m", "tc_z_m", "rot_x_rad", "rot_y_rad", "rot_z_rad", "kind", "rms_uT", "used"},
+              {6, 6, 0, 0, 0, 5, 5, 5, 5, 5, 5, 6, 6, 6, 0, 3, 0}, error))
     return false;
   for (const FitRecord& fr : res.fit_log) {
     const double t = double(rec.time_us[size_t(fr.index)]) * 1e-6;
     const double ts = fr.segment_start >= 0 ? double(rec.time_us[size_t(fr.segment_start)]) * 1e-6 : t;
-    const double row[14] = {t, ts, double(fr.status), fr.applied ? 1.0 : 0.0, fr.world ? 1.0 : 0.0,
+    const double row[17] = {t, ts, double(fr.status), fr.applied ? 1.0 : 0.0, fr.world ? 1.0 : 0.0,
                             fr.pivot_m.x(), fr.pivot_m.y(), fr.pivot_m.z(), fr.T_c_m.x(), fr.T_c_m.y(), fr.T_c_m.z(),
-                            fr.rot_c_rad.x(), fr.rot_c_rad.y(), fr.rot_c_rad.z()};
+                            fr.rot_c_rad.x(), fr.rot_c_rad.y(), fr.rot_c_rad.z(), double(fr.kind), fr.rms_uT,
+                            double(fr.used)};
     w.row(row);
   }
   return w.close(error);

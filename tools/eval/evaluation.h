@@ -74,6 +74,9 @@ struct FitRecord {
   Eigen::Vector3d T_c_m = Eigen::Vector3d::Zero(), rot_c_rad = Eigen::Vector3d::Zero();
   Eigen::Vector3d pivot_m = Eigen::Vector3d::Zero();
   bool world = false;  // the three vectors above are in the truth's frame
+  int kind = 0;        // SegmentKind: 0 step 3 (magnet foot corrected), 1 step 4
+  double rms_uT = 0;   // weighted rms residual at the sensor's noise
+  int used = 0;        // samples the fit used
 };
 
 struct EvalResult {

@@ -114,6 +114,7 @@ int main(int argc, char** argv) {
     if (r.feet[1].has_mag && r.feet[1].mag_uT[k].allFinite()) {
       in.mag_uT = r.feet[1].mag_uT[k].cast<float>();
       in.mag_valid = true;
+      in.mag_age_us = rec::mag_age_us(r, k);
     }
     uint8_t rec_bytes[SilHeader::kRecordBytes];
     encode_sil_record(in, rec_bytes);

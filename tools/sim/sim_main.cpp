@@ -193,6 +193,8 @@ int main(int argc, char** argv) {
     dec.push_back(0);
   }
   for (const char* c : {"gt_magnet_x_uT", "gt_magnet_y_uT", "gt_magnet_z_uT"}) { names.push_back(c); dec.push_back(4); }
+  names.push_back("r_mag_t_s");  // the magnetometer sample's own instant (data-ready capture)
+  dec.push_back(6);
 
   rec::CsvWriter out;
   if (!out.open(out_path, names, dec, error)) die(error);
@@ -212,8 +214,11 @@ int main(int argc, char** argv) {
 
     // Magnetometer sample due since the previous row: evaluated at its own instant.
     Eigen::Vector3d mag_row = Eigen::Vector3d::Constant(NAN);
+    double mag_t = NAN;
     if (t >= next_mag_t) {
       const double tm = next_mag_t;
+      // A timer capture on the data-ready line: the instant, to 1 us.
+      mag_t = std::round(tm * 1e6) * 1e-6;
       next_mag_t += magnetometer.period_s();
       const FootPose pl = plan.pose(0, tm, r_imu_foot, mount[0]);
       const FootPose pr = plan.pose(1, tm, r_imu_foot, mount[1]);
@@ -261,6 +266,7 @@ int main(int argc, char** argv) {
       row[c++] = pose[f].still ? 1.0 : 0.0;
     }
     for (int i = 0; i < 3; ++i) row[c++] = std::isnan(mag_row(0)) ? NAN : last_magnet_field(i);
+    row[c++] = std::isnan(mag_row(0)) ? NAN : mag_t;
     out.row(row.data());
     if (!quiet && k % progress_step == 0)
       std::fprintf(stderr, "magstride-sim: %3d%% (%.0f of %.0f s)\r", int(100 * k / n), t, plan.duration_s());
