@@ -219,3 +219,140 @@ TEST(RelPoseFitVariantB, FindsTheGeomagneticMagnitudeOnCleanSegments) {
 
 }  // namespace
 }  // namespace magstride
+
+namespace magstride {
+namespace {
+
+// Step 4: the sensor swings past the still magnet, its ambient R_s' e + o.
+// The same check with e and o explicit parameters (the fixed-iteration fit
+// eliminates them) and the fit's ridge on e as a residual.
+struct MovingSampleCost {
+  MovingSampleCost(const RelPoseSample<double>& s, const Eigen::Vector3d& pivot, double scale)
+      : base_(s, pivot, scale) {}
+  template <typename S>
+  bool operator()(const S* T_c, const S* rot, const S* e, const S* o, S* res) const {
+    // The magnet's field part from SampleCost with a zero constant, then the
+    // turning Earth field and the hard iron.
+    const S zero[3] = {S(0), S(0), S(0)};
+    if (!base_(T_c, rot, zero, res)) return false;
+    const Eigen::Matrix<S, 3, 1> ev(e[0], e[1], e[2]);
+    const Eigen::Matrix<S, 3, 1> amb = base_.s_.C_nav_from_sensor.transpose().cast<S>() * ev;
+    for (int i = 0; i < 3; ++i) res[i] -= S(base_.scale_) * (amb(i) + o[i]);
+    return true;
+  }
+  SampleCost base_;
+};
+
+struct RidgeCost {
+  explicit RidgeCost(double w) : w_(w) {}
+  template <typename S>
+  bool operator()(const S* e, S* res) const {
+    for (int i = 0; i < 3; ++i) res[i] = S(w_) * e[i];
+    return true;
+  }
+  double w_;
+};
+
+SegmentBuffer<double> random_sensor_swing(std::mt19937_64& rng) {
+  std::normal_distribution<double> nd;
+  std::uniform_real_distribution<double> ud(-1, 1);
+  SegmentBuffer<double> seg(SegmentKind::kSensorMoving);
+  const Eigen::Vector3d T_err(0.03 * ud(rng), 0.03 * ud(rng), 0.01 * ud(rng));
+  const Eigen::Matrix3d C_err = rot_of(Eigen::Vector3d(0.02 * ud(rng), 0.02 * ud(rng), 0.05 * ud(rng)));
+  const Eigen::Vector3d earth(20 + 5 * nd(rng), 5 * nd(rng), -44 + 5 * nd(rng));
+  const Eigen::Vector3d hard_iron(15 * nd(rng), 15 * nd(rng), 15 * nd(rng));
+  const Eigen::Vector3d magnet(0.05 * ud(rng), 0.12 + 0.05 * ud(rng), 0.03);
+  const Eigen::Matrix3d C_m = rot_of(Eigen::Vector3d(0, 0, 0.2 * ud(rng))) * rot_of(Eigen::Vector3d(M_PI / 2, 0, 0));
+  const double x0 = -0.35 - 0.1 * ud(rng), x1 = 0.35 + 0.1 * ud(rng), yaw = 0.1 * ud(rng);
+  const int n = 100 + static_cast<int>(20 * ud(rng));
+  Eigen::Vector3d s0 = Eigen::Vector3d::Zero();
+  for (int i = 0; i < n; ++i) {
+    const double t = double(i) / (n - 1);
+    const Eigen::Vector3d s_true(x0 + (x1 - x0) * t, 0.0, 0.05 + 0.08 * std::sin(M_PI * t));
+    const Eigen::Matrix3d C_s_true = rot_of(Eigen::Vector3d(0.03 * std::sin(M_PI * t), 0.7 * std::sin(2 * M_PI * t), yaw));
+    if (i == 0) s0 = s_true;
+    RelPoseSample<double> s;
+    s.sensor_pos_n_m = s0 + T_err + C_err * (s_true - s0);
+    s.C_nav_from_sensor = C_err * C_s_true;
+    s.magnet_pos_n_m = magnet;
+    s.C_nav_from_magnet = C_m;
+    const Eigen::Vector3d B = C_m * dipole<double>(C_m.transpose() * (s_true - magnet));
+    s.field_uT = C_s_true.transpose() * (B + earth) + hard_iron + 0.5 * Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
+    if (rng() % 40 == 0) s.field_uT += Eigen::Vector3d(30, -20, 10);
+    seg.push(s);
+  }
+  return seg;
+}
+
+TEST(RelPoseFitCeres, Step4FitLandsOnCeresOptimum) {
+  RelPoseFitConfig<double> cfg;
+  const RelPoseFit<double> fit(cfg, DipoleField<double>(Eigen::Vector3d(0, 0, kMoment), Eigen::Vector3d::Zero()));
+  std::mt19937_64 rng(std::random_device{}());
+  const uint64_t seed = rng();
+  rng.seed(seed);
+  std::printf("step-4 segments from seed %llu\n", static_cast<unsigned long long>(seed));
+  int compared = 0, passed = 0;
+  double worst_T = 0, worst_rot = 0, worst_T_refused = 0, worst_rot_refused = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const SegmentBuffer<double> seg = random_sensor_swing(rng);
+    const RelPoseFitResult<double> r = fit.fit(seg);
+    // Compared also where the fit's rms gate refused it (the outliers here
+    // push the Huber-weighted rms past 2 sigma on about half the segments):
+    // what is checked is the minimiser, not the gate.
+    if (r.status != FitStatus::kOk && r.status != FitStatus::kLargeResidual) continue;
+    ceres::Problem problem;
+    double T_c[3] = {0, 0, 0}, rot[3] = {0, 0, 0}, e[3] = {0, 0, 0}, o[3] = {0, 0, 0};
+    double info_sum = 0;
+    for (int i = 0; i < seg.size(); ++i) {
+      Eigen::Vector3d b;
+      if (!fit.predict(seg[i], r.pivot_n_m, Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity(), b, nullptr)) continue;
+      const double rel = cfg.model_rel_error * b.norm() / cfg.noise_uT;
+      const double info = 1.0 / (1.0 + rel * rel);
+      info_sum += info;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<MovingSampleCost, 3, 3, 3, 3, 3>(
+                                   new MovingSampleCost(seg[i], r.pivot_n_m, std::sqrt(info) / cfg.noise_uT)),
+                               new ceres::HuberLoss(cfg.huber_k), T_c, rot, e, o);
+    }
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 3, 3>(new PriorCost(1.0 / cfg.prior_rot_rad)),
+                             nullptr, rot);
+    // The fit's ridge, 1e-6 of the weighted sample count, on e (relpose_fit.cpp).
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RidgeCost, 3, 3>(
+                                 new RidgeCost(std::sqrt(1e-6 * info_sum) / cfg.noise_uT)),
+                             nullptr, e);
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;
+    so.max_num_iterations = 200;
+    so.function_tolerance = 1e-14;
+    so.gradient_tolerance = 1e-14;
+    so.parameter_tolerance = 1e-14;
+    ceres::Solver::Summary sum;
+    ceres::Solve(so, &problem, &sum);
+    ASSERT_TRUE(sum.IsSolutionUsable()) << sum.BriefReport();
+    const Eigen::Vector3d dT = r.T_c_m - Eigen::Vector3d(T_c[0], T_c[1], T_c[2]);
+    const Eigen::Vector3d drot = r.rot_c_rad - Eigen::Vector3d(rot[0], rot[1], rot[2]);
+    const bool ok = r.status == FitStatus::kOk;
+    for (int i = 0; i < 3; ++i) {
+      double& wT = ok ? worst_T : worst_T_refused;
+      double& wR = ok ? worst_rot : worst_rot_refused;
+      wT = std::max(wT, std::fabs(dT(i)) / std::sqrt(r.covariance(i, i)));
+      wR = std::max(wR, std::fabs(drot(i)) / std::sqrt(r.covariance(3 + i, 3 + i)));
+    }
+    ++compared;
+    if (ok) ++passed;
+  }
+  std::printf("%d step-4 segments compared (%d passed the gate): worst |fit - Ceres| = %.3f / %.3f sigma (T_c / "
+              "rotation), refused ones %.3f / %.3f\n",
+              compared, passed, worst_T, worst_rot, worst_T_refused, worst_rot_refused);
+  EXPECT_GE(compared, 30);
+  EXPECT_GE(passed, 5);
+  // Measured over 30 runs of 40 segments: at most 0.003 sigma (T_c) and
+  // 0.051 sigma (rotation) where the fit passed its gate (9-23 per run);
+  // where the rms gate refused it (outliers), up to 0.023 / 0.189 sigma.
+  EXPECT_LT(worst_T, 0.15);
+  EXPECT_LT(worst_rot, 0.15);
+  EXPECT_LT(worst_T_refused, 0.3);
+  EXPECT_LT(worst_rot_refused, 0.4);
+}
+
+}  // namespace
+}  // namespace magstride
