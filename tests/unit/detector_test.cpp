@@ -85,7 +85,11 @@ TEST(ZeroVelocityDetector, MatchesSimulatedStanceLabels) {
     ASSERT_TRUE(eval::evaluate(r, opt, res, err)) << err;
     for (const char* foot : {"left", "right"}) {
       const auto& f = res.metrics["feet"][foot];
-      EXPECT_GT(f["stance_precision"].get<double>(), 0.97) << int(kind) << " " << foot;
+      // The truth is "not moving at all"; a detector also calls still the
+      // slow start of the heel rise in terminal stance (the simulator's
+      // forefoot rocker, docs/simulator.md), which is what real feet do to
+      // ZUPTs. Measured 0.92-0.95 with it (above 0.97 without).
+      EXPECT_GT(f["stance_precision"].get<double>(), 0.88) << int(kind) << " " << foot;
       EXPECT_GT(f["stance_recall"].get<double>(), 0.75) << int(kind) << " " << foot;
     }
   }

@@ -39,6 +39,25 @@ Jet2 smoothstep7(Jet2 t) {
   return t4 * (Jet2(35.0) + t * (Jet2(-84.0) + t * (Jet2(70.0) + t * Jet2(-20.0))));
 }
 
+// A moving foot's pose from the jets of its point and rotation: position,
+// velocity, acceleration, attitude and body rate (from R' dR/dt).
+void set_moving_pose(const JVec3& p, const JMat3& R, const Eigen::Matrix3d& R_foot_from_body, FootPose& out) {
+  out.pos_m = Eigen::Vector3d(p.x.v, p.y.v, p.z.v);
+  out.vel_mps = Eigen::Vector3d(p.x.d, p.y.d, p.z.d);
+  out.accel_mps2 = Eigen::Vector3d(p.x.dd, p.y.dd, p.z.dd);
+  Eigen::Matrix3d Rv, Rd;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      Rv(i, j) = R.m[i][j].v;
+      Rd(i, j) = R.m[i][j].d;
+    }
+  out.R_world_from_body = Rv * R_foot_from_body;
+  const Eigen::Matrix3d W = out.R_world_from_body.transpose() * (Rd * R_foot_from_body);
+  out.omega_b_radps = Eigen::Vector3d(0.5 * (W(2, 1) - W(1, 2)), 0.5 * (W(0, 2) - W(2, 0)),
+                                      0.5 * (W(1, 0) - W(0, 1)));
+  out.still = false;
+}
+
 double wrap_pi(double a) {
   while (a > M_PI) a -= 2.0 * M_PI;
   while (a < -M_PI) a += 2.0 * M_PI;
@@ -261,6 +280,7 @@ GaitPlan::GaitPlan(const Scenario& scenario, const GaitParams& params, double in
     m.toe_off_pitch_rad = params_.toe_off_pitch_rad * scale * (1.0 + rng.normal(0.08));
     m.heel_strike_pitch_rad = params_.heel_strike_pitch_rad * scale * (1.0 + rng.normal(0.08));
     m.roll_rad = params_.roll_rad * (1.0 + rng.normal(0.2)) * (mover == 0 ? -1.0 : 1.0);
+    m.heel_rise_pitch_rad = params_.heel_rise_pitch_rad * scale;
     motions_[mover].push_back(m);
     heel[mover] = to;
     yaw[mover] = m.yaw_to_rad;
@@ -340,6 +360,26 @@ FootPose GaitPlan::pose(int foot, double t_s, const Eigen::Vector3d& r_point_foo
       }
     }
     const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    // The motion to come, if its heel rise has begun.
+    const FootMotion* next = nullptr;
+    for (size_t k = cursor_[foot]; k < ms.size() && k <= cursor_[foot] + 1; ++k)
+      if (ms[k].t_start_s > t_s) {
+        next = &ms[k];
+        break;
+      }
+    const double u = next && params_.heel_rise_s > 0.0
+                         ? (t_s - (next->t_start_s - params_.heel_rise_s)) / params_.heel_rise_s : 0.0;
+    if (u > 0.0 && next->heel_rise_pitch_rad != 0.0) {
+      // Pitch about the toe, 0 -> heel_rise_pitch with zero rate at both
+      // ends (C2 with rest before and with the motion, which starts there).
+      const Jet2 pitch = next->heel_rise_pitch_rad * smoothstep7(Jet2(u, 1.0 / params_.heel_rise_s, 0.0));
+      const JMat3 Rj = rot_z(Jet2(yaw)) * rot_y(pitch);
+      const Eigen::Vector3d toe = heel + R * Eigen::Vector3d(params_.foot_length_m, 0, 0);
+      const JVec3 rel{Jet2(r_point_foot.x() - params_.foot_length_m), Jet2(r_point_foot.y()), Jet2(r_point_foot.z())};
+      const JVec3 p = JVec3{Jet2(toe.x()), Jet2(toe.y()), Jet2(toe.z())} + Rj * rel;
+      set_moving_pose(p, Rj, R_foot_from_body, out);
+      return out;
+    }
     out.pos_m = heel + R * r_point_foot;
     out.vel_mps.setZero();
     out.accel_mps2.setZero();
@@ -353,7 +393,8 @@ FootPose GaitPlan::pose(int foot, double t_s, const Eigen::Vector3d& r_point_foo
   const Jet2 tau((t_s - m.t_start_s) / m.duration_s, 1.0 / m.duration_s, 0.0);
   const Jet2 h = smoothstep7(tau);
   const Jet2 bump = lobe(tau, 3, 3);
-  const Jet2 pitch = m.toe_off_pitch_rad * lobe(tau, 3, 9) - m.heel_strike_pitch_rad * lobe(tau, 17, 3);
+  const Jet2 pitch = m.toe_off_pitch_rad * lobe(tau, 3, 9) - m.heel_strike_pitch_rad * lobe(tau, 17, 3) +
+                     m.heel_rise_pitch_rad * (Jet2(1.0) - h);
   const Jet2 roll = m.roll_rad * bump;
   const Jet2 yaw = Jet2(m.yaw_from_rad) + (m.yaw_to_rad - m.yaw_from_rad) * h;
   const JMat3 R = rot_z(yaw) * rot_y(pitch) * rot_x(roll);
@@ -369,20 +410,7 @@ FootPose GaitPlan::pose(int foot, double t_s, const Eigen::Vector3d& r_point_foo
                     Jet2(r_point_foot.z())};
   const JVec3 p = X + R * r_rel;
 
-  out.pos_m = Eigen::Vector3d(p.x.v, p.y.v, p.z.v);
-  out.vel_mps = Eigen::Vector3d(p.x.d, p.y.d, p.z.d);
-  out.accel_mps2 = Eigen::Vector3d(p.x.dd, p.y.dd, p.z.dd);
-  Eigen::Matrix3d Rv, Rd;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) {
-      Rv(i, j) = R.m[i][j].v;
-      Rd(i, j) = R.m[i][j].d;
-    }
-  out.R_world_from_body = Rv * R_foot_from_body;
-  const Eigen::Matrix3d W = out.R_world_from_body.transpose() * (Rd * R_foot_from_body);
-  out.omega_b_radps = Eigen::Vector3d(0.5 * (W(2, 1) - W(1, 2)), 0.5 * (W(0, 2) - W(2, 0)),
-                                      0.5 * (W(1, 0) - W(0, 1)));
-  out.still = false;
+  set_moving_pose(p, R, R_foot_from_body, out);
   return out;
 }
 

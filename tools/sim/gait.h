@@ -60,6 +60,12 @@ struct GaitParams {
   double toe_off_pitch_rad = 0.70;  // peak toe-down pitch (heel raised)
   double heel_strike_pitch_rad = 0.35;
   double roll_rad = 0.05;
+  // Terminal stance (Perry's forefoot rocker): the heel starts to rise about
+  // the toe while the foot still bears weight, slowly, before the push-off
+  // proper. A zero-velocity detector calls much of it still, so the sensor's
+  // rise there is lost to the ZUPTs (see docs/simulator.md).
+  double heel_rise_pitch_rad = 0.10;  // pitch reached when the motion starts (5.7 deg)
+  double heel_rise_s = 0.15;          // how long before the motion it begins
   double motion_fraction = 1.12;    // foot motion time / step period
   double stair_step_period_s = 0.62;
   double step_jitter = 0.03;        // relative, per step (length and time)
@@ -71,6 +77,7 @@ struct FootMotion {
   Eigen::Vector3d heel_from_m, heel_to_m;
   double yaw_from_rad, yaw_to_rad;
   double clearance_m, toe_off_pitch_rad, heel_strike_pitch_rad, roll_rad;
+  double heel_rise_pitch_rad = 0.0;  // reached at t_start_s (GaitParams)
 };
 
 struct FootPose {
