@@ -102,7 +102,7 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
   Eigen::Matrix<T, 6, 1> z;
   Eigen::Matrix<T, 6, 6> G;
   pose_measurement(r, q_moved, step4, z, G);
-  Eigen::Matrix<T, 6, 6> Rm = G * r.covariance * G.transpose();
+  const Eigen::Matrix<T, 6, 6> Rm = G * r.covariance * G.transpose();
   if (searched) {
     // A searched fit is there because the foot's own position is known to a
     // stride at best: its position variance is opened to the search's reach
@@ -145,7 +145,6 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
   pose_measurement(r, q_other, !step4, other_z_, Go);
   other_R_ = Go * r.covariance * Go.transpose() + P_moved;
   other_foot_ = step4 ? 0 : 1;
-  (void)other;
 }
 
 template <typename T>
