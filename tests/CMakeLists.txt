@@ -55,9 +55,14 @@ add_test(NAME accuracy_tool_json_interface
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(accuracy_tool_json_interface PROPERTIES TIMEOUT 600)
 
-# The simulator-honesty report runs and keeps its JSON form (real-recordings issue).
+# The simulator-honesty report runs and keeps its JSON form (real-recordings
+# issue), and the simulator stays no more than 2x kinder than the OpenShoe
+# loops in vertical drift, stance duration and stance fraction (measured with
+# the terminal-stance heel rise, 1-3 seeds: real/sim 0.91-1.16, 0.90, 0.91-0.92;
+# before it the vertical drift was 5.2x kinder). The rate while held still is
+# the one figure still far kinder (docs/simulator.md): not asserted.
 add_test(NAME compare_sim_real_report
-  COMMAND bash -c "tools/compare-sim-real --seeds 1 --json 2>/dev/null | python3 -c 'import json,sys; t=json.load(sys.stdin)[\"table\"]; assert all(t[k][\"sim\"] is not None and t[k][\"real\"] is not None for k in t), t; print(\"compare_sim_real_report: 1 passed, 0 failed\")'"
+  COMMAND bash -c "tools/compare-sim-real --seeds 2 --json 2>/dev/null | python3 -c 'import json,sys; t=json.load(sys.stdin)[\"table\"]; assert all(t[k][\"sim\"] is not None and t[k][\"real\"] is not None for k in t), t; r={k: t[k][\"real_over_sim\"] for k in (\"v_drift_m_per_100m\", \"stance_median_s\", \"stance_fraction\")}; assert all(v < 2.0 for v in r.values()), r; print(\"compare_sim_real_report: 2 passed, 0 failed\", r)'"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(compare_sim_real_report PROPERTIES TIMEOUT 300)
 
