@@ -42,6 +42,13 @@ void RelPoseCorrector<T>::merge_frames(FootNavigator<T>& left, const FootNavigat
 }
 
 template <typename T>
+Vec3<T> RelPoseCorrector<T>::foot_move(const Vec3<T>& lever, const Vec3<T>& T_c, const Mat3<T>& A, bool inverse) {
+  // G: A = C_c about p_0, then T_c; G^-1: T_c undone first, then A = C_c'.
+  if (inverse) return A * (lever - T_c) - lever;
+  return A * lever + T_c - lever;
+}
+
+template <typename T>
 void RelPoseCorrector<T>::pose_measurement(const RelPoseFitResult<T>& r, const Vec3<T>& q, bool inverse,
                                           Eigen::Matrix<T, 6, 1>& z, Eigen::Matrix<T, 6, 6>& G) {
   // G moves the magnet's track: C_c about p_0, then T_c. A foot at q moved by
@@ -54,14 +61,14 @@ void RelPoseCorrector<T>::pose_measurement(const RelPoseFitResult<T>& r, const V
   const Vec3<T> lever = q - r.pivot_n_m;
   G.setZero();
   if (!inverse) {
-    z.template head<3>() = C * lever + r.T_c_m - lever;
+    z.template head<3>() = foot_move(lever, r.T_c_m, C, false);
     z.template tail<3>() = r.rot_c_rad;
     G.setIdentity();
     G.template block<3, 3>(0, 3) = -skew(lever);
     return;
   }
   const Vec3<T> v = lever - r.T_c_m;
-  z.template head<3>() = C.transpose() * v - lever;
+  z.template head<3>() = foot_move(lever, r.T_c_m, C.transpose(), true);
   z.template tail<3>() = -r.rot_c_rad;
   G.template block<3, 3>(0, 0) = -C.transpose();
   G.template block<3, 3>(0, 3) = C.transpose() * skew(v);
@@ -89,7 +96,7 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
     const Vec3<T> yaw_only(T(0), T(0), step4 ? (config_.patent_step4_yaw ? -r.rot_c_rad.z() : T(0)) : r.rot_c_rad.z());
     const Mat3<T> Cz = quat_from_rotvec(yaw_only).toRotationMatrix();
     const Vec3<T> lever = q_moved - r.pivot_n_m;
-    S.pos_n_m += step4 ? Vec3<T>(Cz * (lever - r.T_c_m) - lever) : Vec3<T>(Cz * lever + r.T_c_m - lever);
+    S.pos_n_m += foot_move(lever, r.T_c_m, Cz, step4);
     S.vel_n_mps = Cz * S.vel_n_mps;
     S.q_nav_from_body = (quat_from_rotvec(yaw_only) * S.q_nav_from_body).normalized();
     ++counters_.applied;
@@ -152,8 +159,7 @@ Vec3<T> RelPoseCorrector<T>::correction_move(SegmentKind kind, const RelPoseFitR
   const Mat3<T> C = quat_from_rotvec(r.rot_c_rad).toRotationMatrix();
   const bool step4 = kind == SegmentKind::kSensorMoving;
   const Vec3<T> lever = (step4 ? lever_right_m_ : lever_left_m_) - r.pivot_n_m;
-  if (step4) return C.transpose() * (lever - r.T_c_m) - lever;
-  return C * lever + r.T_c_m - lever;
+  return foot_move(lever, r.T_c_m, step4 ? Mat3<T>(C.transpose()) : C, step4);
 }
 
 template <typename T>

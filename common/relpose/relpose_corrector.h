@@ -169,6 +169,9 @@ class RelPoseCorrector {
              bool searched);
   // The pose error of a foot at q implied by the fit (moved by G, or by G^-1
   // when inverse), and its Jacobian with respect to [T_c; rot].
+  // How a foot at lever (from the pivot p_0) moves when turned by A: under G
+  // (A = C_c, then + T_c) or under G^-1 (- T_c, then A = C_c').
+  static Vec3<T> foot_move(const Vec3<T>& lever, const Vec3<T>& T_c, const Mat3<T>& A, bool inverse);
   static void pose_measurement(const RelPoseFitResult<T>& r, const Vec3<T>& q, bool inverse,
                                Eigen::Matrix<T, 6, 1>& z, Eigen::Matrix<T, 6, 6>& G);
   // How far along the travel the search reaches.

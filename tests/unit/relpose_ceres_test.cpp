@@ -53,15 +53,30 @@ struct SampleCost {
   double scale_;
 };
 
+// A zero-mean prior on a 3-vector, w = 1/sigma: the rotation's, and the
+// step-4 ridge on e.
 struct PriorCost {
   explicit PriorCost(double w) : w_(w) {}
   template <typename S>
-  bool operator()(const S* rot, S* res) const {
-    for (int i = 0; i < 3; ++i) res[i] = S(w_) * rot[i];
+  bool operator()(const S* x, S* res) const {
+    for (int i = 0; i < 3; ++i) res[i] = S(w_) * x[i];
     return true;
   }
   double w_;
 };
+
+// Ceres to full convergence (the reference the fixed-iteration fit is held to).
+ceres::Solver::Summary solve_to_convergence(ceres::Problem& problem) {
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 200;
+  so.function_tolerance = 1e-14;
+  so.gradient_tolerance = 1e-14;
+  so.parameter_tolerance = 1e-14;
+  ceres::Solver::Summary sum;
+  ceres::Solve(so, &problem, &sum);
+  return sum;
+}
 
 Eigen::Matrix3d rot_of(const Eigen::Vector3d& rv) {
   const double a = rv.norm();
@@ -138,14 +153,7 @@ TEST(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) {
     }
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 3, 3>(new PriorCost(1.0 / cfg.prior_rot_rad)),
                              nullptr, rot);
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.max_num_iterations = 200;
-    so.function_tolerance = 1e-14;
-    so.gradient_tolerance = 1e-14;
-    so.parameter_tolerance = 1e-14;
-    ceres::Solver::Summary sum;
-    ceres::Solve(so, &problem, &sum);
+    const ceres::Solver::Summary sum = solve_to_convergence(problem);
     ASSERT_TRUE(sum.IsSolutionUsable()) << sum.BriefReport();
 
     double c_opt = 0, c_fit = 0;
@@ -254,16 +262,6 @@ struct MovingSampleCost {
   SampleCost base_;
 };
 
-struct RidgeCost {
-  explicit RidgeCost(double w) : w_(w) {}
-  template <typename S>
-  bool operator()(const S* e, S* res) const {
-    for (int i = 0; i < 3; ++i) res[i] = S(w_) * e[i];
-    return true;
-  }
-  double w_;
-};
-
 SegmentBuffer<double> random_sensor_swing(std::mt19937_64& rng) {
   std::normal_distribution<double> nd;
   std::uniform_real_distribution<double> ud(-1, 1);
@@ -327,17 +325,10 @@ TEST(RelPoseFitCeres, Step4FitLandsOnCeresOptimum) {
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 3, 3>(new PriorCost(1.0 / cfg.prior_rot_rad)),
                              nullptr, rot);
     // The fit's ridge, 1e-6 of the weighted sample count, on e (relpose_fit.cpp).
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RidgeCost, 3, 3>(
-                                 new RidgeCost(std::sqrt(1e-6 * info_sum) / cfg.noise_uT)),
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 3, 3>(
+                                 new PriorCost(std::sqrt(1e-6 * info_sum) / cfg.noise_uT)),
                              nullptr, e);
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.max_num_iterations = 200;
-    so.function_tolerance = 1e-14;
-    so.gradient_tolerance = 1e-14;
-    so.parameter_tolerance = 1e-14;
-    ceres::Solver::Summary sum;
-    ceres::Solve(so, &problem, &sum);
+    const ceres::Solver::Summary sum = solve_to_convergence(problem);
     ASSERT_TRUE(sum.IsSolutionUsable()) << sum.BriefReport();
     const Eigen::Vector3d dT = r.T_c_m - Eigen::Vector3d(T_c[0], T_c[1], T_c[2]);
     const Eigen::Vector3d drot = r.rot_c_rad - Eigen::Vector3d(rot[0], rot[1], rot[2]);
