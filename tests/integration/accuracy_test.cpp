@@ -101,9 +101,10 @@ TEST(MagnetCorrection, RelativePoseOfTheFeetIsHeld) {
 // METHOD.md steps 3-4 as a chain: each swing is fitted against the standing
 // foot, so on ideal sensors (no noise, bias, soft iron or anomalies, where
 // only the magnet's field is in question) the body's end error is the fits'
-// rather than the integration's. Measured on 4 other seeds: patent with
-// step 4 0.005-0.008 m against classical 0.038-0.042 m; without step 4
-// patent stays at 0.035-0.041 m.
+// rather than the integration's. Measured on 5 other seeds (with the
+// simulator's heel rise, which costs even ideal sensors height every stride):
+// patent with step 4 0.008-0.019 m against classical 0.296-0.310 m; without
+// step 4 patent stays at 0.287-0.309 m.
 TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
   for (int seed : {8675, 309}) {
     const std::string out = testing::simulate("straight59", seed, "--ideal --anomaly-uT 0 0");
@@ -127,8 +128,8 @@ TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
 // A magnetometer reading is up to one IMU period older than the row it comes
 // with; the fit takes both feet's poses at the reading's own instant. On
 // ideal sensors the step-3 fits then explain the readings to the finite
-// magnet's error alone (measured: median rms 0.01 uT, against 0.08 uT with
-// the instant ignored).
+// magnet's error alone (measured: median rms 0.029 uT, against 0.112 uT with
+// the instant ignored; before the simulator's heel rise 0.01 against 0.08).
 TEST(MagnetCorrection, ReadingsAreFittedAtTheirOwnInstant) {
   const std::string out = testing::simulate("straight59", 2357, "--ideal --anomaly-uT 0 0");
   rec::Recording r;
