@@ -70,6 +70,7 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   b.sensor_swing_fits = a.sensor_swing_fits;
   b.fused_both_feet = a.fused_both_feet;
   b.patent_step4_yaw = a.patent_step4_yaw;
+  b.patent_share_heading = a.patent_share_heading;
   return cfg;
 }
 

@@ -85,6 +85,7 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
   FootNavigator<T>& other = step4 ? left : right;
   const Vec3<T>& q_moved = step4 ? lever_right_m_ : lever_left_m_;
   const Vec3<T>& q_other = step4 ? lever_left_m_ : lever_right_m_;
+  using F0 = ErrorStateFilter<T>;
   if (config_.mode == CorrectionMode::kPatent) {
     // Steps 3-4 as written reset the foot's rotation by all of C_c. Measured:
     // applying C_c's tilt made the walk diverge (the fit's tilt, a few degrees
@@ -99,6 +100,39 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
     S.pos_n_m += foot_move(lever, r.T_c_m, Cz, step4);
     S.vel_n_mps = Cz * S.vel_n_mps;
     S.q_nav_from_body = (quat_from_rotvec(yaw_only) * S.q_nav_from_body).normalized();
+    if (config_.patent_share_heading && yaw_only.z() != T(0)) {
+      // The fit fixed the feet's relative heading; which foot's gyro was
+      // wrong it cannot say. Both turn back together about the standing
+      // foot by the standing foot's share (by the two heading variances),
+      // so the pair's heading stays the average of both gyros' instead of
+      // following the standing foot's alone; the relative pose just set is
+      // kept. Measured (straight59, 20 seeds, with step 4): body 0.477 ->
+      // 0.294 m; the lone standing foot's heading drift had become the
+      // pair's (docs/relpose-fit.md, "Sharing the heading").
+      const int k = F0::kAtt + 2;
+      auto& P_moved = moved.mutable_filter().covariance();
+      const T var_m = P_moved(k, k);
+      const T var_o = other.mutable_filter().covariance()(k, k);
+      const T share_other = var_o / (var_m + var_o);
+      const Quat<T> qb = quat_from_rotvec(Vec3<T>(T(0), T(0), -share_other * yaw_only.z()));
+      const Mat3<T> Cb = qb.toRotationMatrix();
+      NavState<T>& O = other.mutable_state();
+      S.pos_n_m = O.pos_n_m + Cb * (S.pos_n_m - O.pos_n_m);
+      S.vel_n_mps = Cb * S.vel_n_mps;
+      S.q_nav_from_body = (qb * S.q_nav_from_body).normalized();
+      O.vel_n_mps = Cb * O.vel_n_mps;
+      O.q_nav_from_body = (qb * O.q_nav_from_body).normalized();
+      // Reset, the moved foot's heading is now as uncertain as the other's:
+      // the first fit takes the donning guess (initial_yaw_sigma_rad) on the
+      // moved foot alone, later ones are split about evenly as both gyros
+      // drift alike. The fit's own yaw sigma is left out: its 8 % model-error
+      // allowance makes it ~14 mrad where the fits scatter by 1-2.
+      if (var_o < var_m) {
+        P_moved.row(k).setZero();
+        P_moved.col(k).setZero();
+        P_moved(k, k) = var_o;
+      }
+    }
     ++counters_.applied;
     if (step4) ++counters_.swing_applied;
     return;

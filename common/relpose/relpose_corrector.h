@@ -95,6 +95,8 @@ struct RelPoseConfig {
   bool fused_both_feet = true;
   // Patent mode, step 4: also turn the magnetometer foot by the fit's yaw.
   bool patent_step4_yaw = false;
+  // Patent mode: a fit's heading is shared by both feet (see apply()).
+  bool patent_share_heading = false;
   // 0: fit and apply at the stance end, in the step. > 0: see "Scheduling".
   int apply_delay_samples = 0;
   bool fit_in_step = true;  // with a delay: run the fit inside step() anyway

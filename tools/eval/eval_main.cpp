@@ -51,7 +51,9 @@ error against its truth columns.
                       step4 (1: also fit while the magnet foot stands, METHOD.md
                       step 4), both_feet (fused: 1 both feet share a correction,
                       0 the corrected foot alone), patent_step4_yaw (1: patent's
-                      step 4 also turns the foot); SI units
+                      step 4 also turns the foot), share_heading (1: patent's
+                      fits turn both feet, each by its share of the heading
+                      error, not the corrected foot alone); SI units
   -h, --help          this text
 )";
 
