@@ -66,11 +66,14 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   b.initial_offset_m = a.initial_offset_m.template cast<T>();
   b.apply_delay_samples = a.apply_delay_samples;
   b.fit.variant = a.fit.variant;
+  b.fit.track_turns_about_vertical = a.fit.track_turns_about_vertical;
+  b.fit.drift_sigma_mps = T(a.fit.drift_sigma_mps);
   b.fit_in_step = a.fit_in_step;
   b.sensor_swing_fits = a.sensor_swing_fits;
   b.fused_both_feet = a.fused_both_feet;
   b.patent_step4_yaw = a.patent_step4_yaw;
   b.patent_share_heading = a.patent_share_heading;
+  b.patent_tilt_moves_position = a.patent_tilt_moves_position;
   return cfg;
 }
 

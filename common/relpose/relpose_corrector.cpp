@@ -97,7 +97,12 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
     const Vec3<T> yaw_only(T(0), T(0), step4 ? (config_.patent_step4_yaw ? -r.rot_c_rad.z() : T(0)) : r.rot_c_rad.z());
     const Mat3<T> Cz = quat_from_rotvec(yaw_only).toRotationMatrix();
     const Vec3<T> lever = q_moved - r.pivot_n_m;
-    S.pos_n_m += foot_move(lever, r.T_c_m, Cz, step4);
+    if (config_.patent_tilt_moves_position) {
+      const Mat3<T> C = quat_from_rotvec(step4 ? Vec3<T>(-r.rot_c_rad) : r.rot_c_rad).toRotationMatrix();
+      S.pos_n_m += foot_move(lever, r.T_c_m, C, step4);
+    } else {
+      S.pos_n_m += foot_move(lever, r.T_c_m, Cz, step4);
+    }
     S.vel_n_mps = Cz * S.vel_n_mps;
     S.q_nav_from_body = (quat_from_rotvec(yaw_only) * S.q_nav_from_body).normalized();
     if (config_.patent_share_heading && yaw_only.z() != T(0)) {
@@ -255,7 +260,10 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
                                   const FootOutput<T>& oR, const Vec3<T>& mag_uT, bool mag_valid, T back,
                                   RelPoseFitResult<T>* result) {
   if (!merged_) {
-    if (oL.aligned && oR.aligned && oL.in_stance && oR.in_stance) merge_frames(left, right);
+    if (oL.aligned && oR.aligned && oL.in_stance && oR.in_stance) {
+      merge_frames(left, right);
+      epoch_us_ = oR.time_us;
+    }
     return false;
   }
   if (oR.event == StanceEvent::kStanceStart) segment_.clear();
@@ -272,6 +280,7 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
     s.magnet_pos_n_m = pL + CL * config_.magnet_pos_left_body_m;
     s.C_nav_from_magnet = CL * config_.C_left_body_from_magnet;
     s.field_uT = mag_uT;
+    s.time_s = T(double(oR.time_us - epoch_us_) * 1e-6) - back * T(double(oR.time_us - prev_time_us_) * 1e-6);
     if (oR.in_stance) segment_.push(s);
     if (swing_fits && oL.in_stance) swing_segment_.push(s);
   }

@@ -97,6 +97,7 @@ struct RelPoseConfig {
   bool patent_step4_yaw = false;
   // Patent mode: a fit's heading is shared by both feet (see apply()).
   bool patent_share_heading = false;
+  bool patent_tilt_moves_position = false;
   // 0: fit and apply at the stance end, in the step. > 0: see "Scheduling".
   int apply_delay_samples = 0;
   bool fit_in_step = true;  // with a delay: run the fit inside step() anyway
@@ -220,6 +221,7 @@ class RelPoseCorrector {
   Eigen::Matrix<T, 6, 6> other_R_ = Eigen::Matrix<T, 6, 6>::Zero();
   // Both feet's states at the previous step (after its corrections).
   bool have_prev_ = false;
+  int64_t epoch_us_ = 0;  // the samples' clock (RelPoseSample::time_s) starts at the merge
   int64_t prev_time_us_ = 0;
   Vec3<T> prev_pos_m_[2] = {Vec3<T>::Zero(), Vec3<T>::Zero()};
   Quat<T> prev_q_[2] = {Quat<T>::Identity(), Quat<T>::Identity()};

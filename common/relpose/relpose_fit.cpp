@@ -39,8 +39,43 @@ bool RelPoseFit<T>::predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, con
 }
 
 template <typename T>
+bool RelPoseFit<T>::predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
+                            const Mat3<T>& C_c, T heading_rad, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const {
+  // p = p_0 + Rz(psi) (p_i - p_0) + T_c, Q = C_c R_m. With left increments
+  // on C_c and psi following its z increment:
+  //   db/dth = -R_s' [(Q B) x] + A [u x] + (A [(p - p_0 - T_c) x] e_z) e_z',
+  // A = R_s' Q J Q', u = s - p: the rigid model's A [q x] keeps only its z
+  // column for the track (docs/relpose-fit.md).
+  const T c = std::cos(heading_rad), sn = std::sin(heading_rad);
+  Mat3<T> Rz;
+  Rz << c, -sn, T(0), sn, c, T(0), T(0), T(0), T(1);
+  const Vec3<T> arm = Rz * (s.magnet_pos_n_m - pivot);
+  const Vec3<T> p = pivot + arm + T_c;
+  const Mat3<T> Q = C_c * s.C_nav_from_magnet;
+  const Vec3<T> u = s.sensor_pos_n_m - p;
+  const FieldSample<T> f = magnet_.evaluate(Q.transpose() * u);
+  if (!f.valid) return false;
+  const Vec3<T> QB = Q * f.field_uT;
+  const Mat3<T> Rst = s.C_nav_from_sensor.transpose();
+  b_uT = Rst * QB;
+  if (J) {
+    const Mat3<T> A = Rst * Q * f.d_field_d_pos * Q.transpose();
+    J->template block<3, 3>(0, 0) = -A;
+    J->template block<3, 3>(0, 3) = -Rst * skew(QB) + A * skew(u);
+    J->col(5) += A * Vec3<T>(arm.y(), -arm.x(), T(0));  // [arm x] e_z
+  }
+  return true;
+}
+
+template <typename T>
 RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T>& T_init, int iterations) const {
-  using Mat6 = Eigen::Matrix<T, 6, 6>;
+  // Unknowns: T_c (0-2), rotation (3-5), drift V (6-8; held at zero by its
+  // prior and zero Jacobian columns when drift_sigma_mps is 0).
+  constexpr int kP = 9;
+  using MatP = Eigen::Matrix<T, kP, kP>;
+  using VecP = Eigen::Matrix<T, kP, 1>;
+  using JacP = Eigen::Matrix<T, 3, kP>;
+  using Mat6 = Eigen::Matrix<T, 6, 6>;  // step 4's nuisance (e, o)
   using Vec6 = Eigen::Matrix<T, 6, 1>;
   RelPoseFitResult<T> out;
   out.kind = seg.kind();
@@ -77,15 +112,19 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
 
   const T inv_var = T(1) / (config_.noise_uT * config_.noise_uT);
   const T prior_w = T(1) / (config_.prior_rot_rad * config_.prior_rot_rad);
+  const bool drift = config_.drift_sigma_mps > T(0);
+  const T drift_w = drift ? T(1) / (config_.drift_sigma_mps * config_.drift_sigma_mps) : T(1);
+  const T t_end = seg[n - 1].time_s;
 
   Vec3<T> T_c = T_init;
   Mat3<T> C_c = Mat3<T>::Identity();
   Vec3<T> rot = Vec3<T>::Zero();  // accumulated for the prior (small angles)
+  Vec3<T> V = Vec3<T>::Zero();
 
   // One pass: centred normal equations, weighted cost, ambient estimate.
   struct Normal {
-    Mat6 H;
-    Vec6 g;
+    MatP H;
+    VecP g;
     T cost;
     T data_cost;          // cost without the prior and the ridge (the rms)
     Vec3<T> ambient;      // c (still sensor) or o (moving sensor), sensor axes
@@ -102,17 +141,23 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   // ambient is ~50 uT against sub-uT residuals, and in float the reduced cost
   // would otherwise be lost in the cancellation of squares.
   Vec6 beta0 = Vec6::Zero();
+  auto add_priors = [&](Normal& N, const Vec3<T>& rv, const Vec3<T>& Vd) {
+    for (int j = 3; j < 6; ++j) N.H(j, j) += prior_w;
+    N.g.template segment<3>(3) -= prior_w * rv;
+    for (int j = 6; j < 9; ++j) N.H(j, j) += drift_w;
+    N.g.template segment<3>(6) -= drift_w * Vd;
+  };
   // Residuals of the last accumulate(), for the robust weights.
   Vec3<T> res[SegmentBuffer<T>::kCapacity];
-  auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc, const Vec3<T>& rv) {
+  auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc, const Vec3<T>& rv, const Vec3<T>& Vd) {
     Normal N;
-    Mat6 JtJ = Mat6::Zero();
-    Vec6 Jtr = Vec6::Zero();
-    Eigen::Matrix<T, 3, 6> Jsum = Eigen::Matrix<T, 3, 6>::Zero();
+    MatP JtJ = MatP::Zero();
+    VecP Jtr = VecP::Zero();
+    JacP Jsum = JacP::Zero();
     Vec3<T> rsum = Vec3<T>::Zero();
     T wsum = T(0), rr = T(0);
     Mat3<T> Rsum = Mat3<T>::Zero();  // sum w R_s            (moving only)
-    Eigen::Matrix<T, 3, 6> RJsum = Eigen::Matrix<T, 3, 6>::Zero();  // sum w R_s J
+    JacP RJsum = JacP::Zero();  // sum w R_s J
     Vec3<T> Rrsum = Vec3<T>::Zero();  // sum w R_s r
     N.ok = true;
     N.ambient_nav.setZero();
@@ -120,11 +165,18 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     for (int i = 0; i < n; ++i) {
       if (!use[i]) continue;
       Vec3<T> b;
-      Eigen::Matrix<T, 3, 6> J;
-      if (!predict(seg[i], pivot, Tc, Cc, b, &J)) {
+      Eigen::Matrix<T, 3, 6> J6;
+      const T dt = drift ? seg[i].time_s - t_end : T(0);
+      const bool ok = config_.track_turns_about_vertical
+                          ? predict(seg[i], pivot, Vec3<T>(Tc + dt * Vd), Cc, rv.z(), b, &J6)
+                          : predict(seg[i], pivot, Vec3<T>(Tc + dt * Vd), Cc, b, &J6);
+      if (!ok) {
         N.ok = false;
         return N;
       }
+      JacP J;
+      J.template leftCols<6>() = J6;
+      J.template rightCols<3>() = dt * J6.template leftCols<3>();
       Vec3<T> r = seg[i].field_uT - b;
       if (config_.variant == FitVariant::kGeomagneticResidual) {
         // Variant B: the magnitude of what the magnet does not explain must
@@ -136,7 +188,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
           N.ok = false;
           return N;
         }
-        const Eigen::Matrix<T, 1, 6> row = (r / e).transpose() * J;
+        const Eigen::Matrix<T, 1, kP> row = (r / e).transpose() * J;
         J.setZero();
         J.row(0) = row;
         r = Vec3<T>(e, T(0), T(0));
@@ -172,9 +224,9 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       M.template block<3, 3>(0, 3) = Rsum;
       M.template block<3, 3>(3, 0) = Rsum.transpose();
       M.template block<3, 3>(3, 3) = Mat3<T>::Identity() * wsum;
-      Mat6 K;
-      K.template block<3, 6>(0, 0) = RJsum;
-      K.template block<3, 6>(3, 0) = Jsum;
+      Eigen::Matrix<T, 6, kP> K;
+      K.template block<3, kP>(0, 0) = RJsum;
+      K.template block<3, kP>(3, 0) = Jsum;
       Vec6 a_s;
       a_s.template head<3>() = Rrsum;
       a_s.template tail<3>() = rsum;
@@ -185,8 +237,8 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
         N.ok = false;
         return N;
       }
-      Mat6 MiK;  // column by column: no blocked solve (heap fallback)
-      for (int j = 0; j < 6; ++j) MiK.col(j) = m_llt.solve(Vec6(K.col(j)));
+      Eigen::Matrix<T, 6, kP> MiK;  // column by column: no blocked solve (heap fallback)
+      for (int j = 0; j < kP; ++j) MiK.col(j) = m_llt.solve(Vec6(K.col(j)));
       const Vec6 dbeta = m_llt.solve(a);
       const Vec6 beta = beta0 + dbeta;
       N.H = inv_var * (JtJ - K.transpose().lazyProduct(MiK));
@@ -194,23 +246,22 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       // Data part at beta: r'Wr - 2 a_s'db + db'M db, with M db = a - rho [de; 0].
       const T de2 = dbeta.template head<3>().squaredNorm();
       N.data_cost = inv_var * (rr - T(2) * a_s.dot(dbeta) + dbeta.dot(a) - rho * de2);
-      N.cost = N.data_cost + inv_var * rho * beta.template head<3>().squaredNorm() + prior_w * rv.squaredNorm();
+      N.cost = N.data_cost + inv_var * rho * beta.template head<3>().squaredNorm() + prior_w * rv.squaredNorm() +
+               drift_w * Vd.squaredNorm();
       N.ambient_nav = beta.template head<3>();
       N.ambient = beta.template tail<3>();
       N.beta = beta;
-      for (int j = 3; j < 6; ++j) N.H(j, j) += prior_w;
-      N.g.template tail<3>() -= prior_w * rv;
+      add_priors(N, rv, Vd);
       return N;
     }
-    const Eigen::Matrix<T, 3, 6> Jm = Jsum / wsum;
+    const JacP Jm = Jsum / wsum;
     const Vec3<T> rm = rsum / wsum;
     N.H = inv_var * (JtJ - wsum * Jm.transpose().lazyProduct(Jm));
     N.g = inv_var * (Jtr - wsum * Jm.transpose().lazyProduct(rm));
     N.data_cost = inv_var * (rr - wsum * rm.squaredNorm());
-    N.cost = N.data_cost + prior_w * rv.squaredNorm();
+    N.cost = N.data_cost + prior_w * rv.squaredNorm() + drift_w * Vd.squaredNorm();
     N.ambient = rm;
-    for (int j = 3; j < 6; ++j) N.H(j, j) += prior_w;
-    N.g.template tail<3>() -= prior_w * rv;
+    add_priors(N, rv, Vd);
     return N;
   };
   // Huber weights from the residuals of the accepted linearisation point.
@@ -225,10 +276,10 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     }
   };
 
-  Normal N = accumulate(T_c, C_c, rot);
+  Normal N = accumulate(T_c, C_c, rot, V);
   if (N.ok && moving) {
     beta0 = N.beta;  // again about the ambient just found
-    N = accumulate(T_c, C_c, rot);
+    N = accumulate(T_c, C_c, rot, V);
   }
   refresh_weights(N);
   if (!N.ok) return out;
@@ -237,22 +288,24 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   const int max_it = iterations < config_.iterations ? iterations : config_.iterations;
   for (int it = 0; it < max_it; ++it) {
     out.iterations = it + 1;
-    Mat6 A = N.H;
-    for (int j = 0; j < 6; ++j) A(j, j) += lambda * N.H(j, j);
-    const Eigen::LLT<Mat6> llt(A);
+    MatP A = N.H;
+    for (int j = 0; j < kP; ++j) A(j, j) += lambda * N.H(j, j);
+    const Eigen::LLT<MatP> llt(A);
     if (llt.info() != Eigen::Success) {
       out.status = FitStatus::kIllConditioned;
       return out;
     }
-    const Vec6 dx = llt.solve(N.g);
-    const Vec3<T> T_try = T_c + dx.template head<3>();
-    const Mat3<T> C_try = quat_from_rotvec(Vec3<T>(dx.template tail<3>())).toRotationMatrix() * C_c;
-    const Vec3<T> rot_try = rot + dx.template tail<3>();
-    const Normal Nt = accumulate(T_try, C_try, rot_try);
+    const VecP dx = llt.solve(N.g);
+    const Vec3<T> T_try = T_c + dx.template segment<3>(0);
+    const Mat3<T> C_try = quat_from_rotvec(Vec3<T>(dx.template segment<3>(3))).toRotationMatrix() * C_c;
+    const Vec3<T> rot_try = rot + dx.template segment<3>(3);
+    const Vec3<T> V_try = V + dx.template segment<3>(6);
+    const Normal Nt = accumulate(T_try, C_try, rot_try, V_try);
     if (Nt.ok && Nt.cost < N.cost) {
       T_c = T_try;
       C_c = C_try;
       rot = rot_try;
+      V = V_try;
       // The trial pass already linearised at the new point (with the current
       // weights); only the robust weights are refreshed from its residuals.
       N = Nt;
@@ -262,9 +315,9 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       // against the old weights' cost stopped half the fits short of the
       // optimum, up to 9 mm and 40 mrad away).
       beta0 = N.beta;
-      N = accumulate(T_c, C_c, rot);
+      N = accumulate(T_c, C_c, rot, V);
       lambda *= T(0.1);
-      last_step = dx.norm();
+      last_step = dx.template head<6>().norm();
     } else {
       lambda *= T(10);
       last_step = T(0);
@@ -273,6 +326,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
 
   out.T_c_m = T_c;
   out.rot_c_rad = rotvec_from_quat(Quat<T>(C_c).normalized());
+  out.drift_mps = V;
   out.ambient_sensor_uT = N.ambient;
   out.ambient_nav_uT = N.ambient_nav;
   T wsum = T(0);
@@ -282,14 +336,15 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   const T dof = config_.variant == FitVariant::kGeomagneticResidual ? T(1) : T(3);
   const T rms_norm = std::sqrt(std::fmax(T(0), N.data_cost) / (dof * wsum));
   out.rms_uT = rms_norm * config_.noise_uT;
-  const Eigen::LLT<Mat6> llt(N.H);
+  const Eigen::LLT<MatP> llt(N.H);
   if (llt.info() != Eigen::Success) {
     out.status = FitStatus::kIllConditioned;
     return out;
   }
   // Column by column: a matrix right side takes Eigen's blocked triangular
-  // solve, whose heap fallback the target forbids.
-  for (int j = 0; j < 6; ++j) out.covariance.col(j) = llt.solve(Vec6::Unit(j));
+  // solve, whose heap fallback the target forbids. The pose block of the
+  // inverse is the pose's covariance with the drift marginalised.
+  for (int j = 0; j < 6; ++j) out.covariance.col(j) = VecP(llt.solve(VecP::Unit(j))).template head<6>();
   const T pos_sigma = std::sqrt(out.covariance.template block<3, 3>(0, 0).diagonal().maxCoeff());
   if (!(pos_sigma <= config_.max_pos_sigma_m)) {
     out.status = FitStatus::kIllConditioned;

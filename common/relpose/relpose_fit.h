@@ -48,6 +48,10 @@ struct RelPoseSample {
   Vec3<T> magnet_pos_n_m = Vec3<T>::Zero();
   Mat3<T> C_nav_from_magnet = Mat3<T>::Identity();
   Vec3<T> field_uT = Vec3<T>::Zero();
+  // The reading's instant, seconds on the corrector's clock (only
+  // differences within a segment are used: float keeps them to 1 ms after
+  // 4 h, where a drift of a few cm/s moves nothing).
+  T time_s = T(0);
 };
 
 // Which foot stands still during the segment. kSensorStill: METHOD.md step 3,
@@ -112,6 +116,24 @@ struct RelPoseFitConfig {
   T max_pos_sigma_m = T(0.05);   // reject when the position is less determined
   T max_rms_norm = T(2.0);       // reject when the weighted rms residual exceeds this many sigmas
   int min_samples = 12;
+  // The moved foot's track error is not rigid over a segment: it grows
+  // through the swing (on the simulator's ideal sensors, 13 mm of height in
+  // a 0.31 s segment), and a rigid fit lands on its weighted mean, not on its
+  // end value. With drift_sigma_mps > 0 the fit also estimates a constant
+  // drift V of the magnet's relative position (3 more unknowns, a zero-mean
+  // prior of this sigma): the segment's correction at sample i is T_c +
+  // V (t_i - t_end), and T_c is the error at the segment's end, where the
+  // correction is applied (docs/relpose-fit.md, "Drift within a segment").
+  // 0: the rigid fit (the document's).
+  T drift_sigma_mps = T(0);
+  // What the rotation turns. false: the magnet's track and its attitude
+  // (the document's rigid C_c). true: the attitude by all of C_c, the track
+  // only about the vertical (through p_0, by C_c's heading): a foot's tilt
+  // error (its accelerometer bias over g: a few mrad, constant) turns its
+  // magnet but does not swing its track about the segment's start, and
+  // with the rigid model a stride-long lever turned those mrad into mm of
+  // position (docs/relpose-fit.md, "What the rotation turns").
+  bool track_turns_about_vertical = false;
 };
 
 template <typename T>
@@ -119,6 +141,7 @@ struct RelPoseFitResult {
   FitStatus status = FitStatus::kTooFewSamples;
   Vec3<T> T_c_m = Vec3<T>::Zero();
   Vec3<T> rot_c_rad = Vec3<T>::Zero();  // C_c = exp([rot x])
+  Vec3<T> drift_mps = Vec3<T>::Zero();  // V (drift_sigma_mps > 0)
   Eigen::Matrix<T, 6, 6> covariance = Eigen::Matrix<T, 6, 6>::Zero();  // [T_c; rot]
   // Eliminated ambient: kSensorStill the constant c; kSensorMoving the hard
   // iron o, with the field in the navigation frame in ambient_nav_uT.
@@ -151,6 +174,10 @@ class RelPoseFit {
   // for the derivative tests and the host-side Ceres cross-check).
   bool predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
                const Mat3<T>& C_c, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const;
+  // The same with the track turned by C_track (about the vertical, by
+  // heading_rad) and the attitude by C_c (track_turns_about_vertical).
+  bool predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c, const Mat3<T>& C_c,
+               T heading_rad, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const;
 
   const RelPoseFitConfig<T>& config() const { return config_; }
 
