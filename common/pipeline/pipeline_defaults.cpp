@@ -73,7 +73,6 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   b.fused_both_feet = a.fused_both_feet;
   b.patent_step4_yaw = a.patent_step4_yaw;
   b.patent_share_heading = a.patent_share_heading;
-  b.patent_tilt_moves_position = a.patent_tilt_moves_position;
   return cfg;
 }
 

@@ -37,7 +37,7 @@ bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h) {
   }
   t.magnet_moment_Am2 = get_f32(p + 56);
   t.records = get_u32(p + 60);
-  if (!(t.rate_hz > 10.f && t.rate_hz < 10000.f) || !std::isfinite(t.latitude_rad) || t.mode > 2 ||
+  if (!(t.rate_hz > 10.f && t.rate_hz < 10000.f) || !std::isfinite(t.latitude_rad) || t.mode > 3 ||
       (t.feet_present & ~3u) != 0 || t.feet_present == 0 || !finite3(t.magnet_pos_left_body_m) ||
       !finite3(t.magnet_axis_left_body) || !finite3(t.magnetometer_pos_right_body_m) ||
       !std::isfinite(t.magnet_moment_Am2)) {

@@ -86,7 +86,7 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
   const Vec3<T>& q_moved = step4 ? lever_right_m_ : lever_left_m_;
   const Vec3<T>& q_other = step4 ? lever_left_m_ : lever_right_m_;
   using F0 = ErrorStateFilter<T>;
-  if (config_.mode == CorrectionMode::kPatent) {
+  if (config_.mode == CorrectionMode::kPatent || config_.mode == CorrectionMode::kChain) {
     // Steps 3-4 as written reset the foot's rotation by all of C_c. Measured:
     // applying C_c's tilt made the walk diverge (the fit's tilt, a few degrees
     // uncertain, replaces a tilt that ZUPT and gravity know to a fraction of
@@ -97,15 +97,11 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
     const Vec3<T> yaw_only(T(0), T(0), step4 ? (config_.patent_step4_yaw ? -r.rot_c_rad.z() : T(0)) : r.rot_c_rad.z());
     const Mat3<T> Cz = quat_from_rotvec(yaw_only).toRotationMatrix();
     const Vec3<T> lever = q_moved - r.pivot_n_m;
-    if (config_.patent_tilt_moves_position) {
-      const Mat3<T> C = quat_from_rotvec(step4 ? Vec3<T>(-r.rot_c_rad) : r.rot_c_rad).toRotationMatrix();
-      S.pos_n_m += foot_move(lever, r.T_c_m, C, step4);
-    } else {
-      S.pos_n_m += foot_move(lever, r.T_c_m, Cz, step4);
-    }
+    S.pos_n_m += foot_move(lever, r.T_c_m, Cz, step4);
     S.vel_n_mps = Cz * S.vel_n_mps;
     S.q_nav_from_body = (quat_from_rotvec(yaw_only) * S.q_nav_from_body).normalized();
-    if (config_.patent_share_heading && yaw_only.z() != T(0)) {
+    const bool share = config_.patent_share_heading || config_.mode == CorrectionMode::kChain;
+    if (share && yaw_only.z() != T(0)) {
       // The fit fixed the feet's relative heading; which foot's gyro was
       // wrong it cannot say. Both turn back together about the standing
       // foot by the standing foot's share (by the two heading variances),
@@ -268,7 +264,8 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
   }
   if (oR.event == StanceEvent::kStanceStart) segment_.clear();
   if (oL.event == StanceEvent::kStanceStart) swing_segment_.clear();
-  const bool swing_fits = config_.sensor_swing_fits && !searching_;
+  const bool swing_fits =
+      (config_.sensor_swing_fits || config_.mode == CorrectionMode::kChain) && !searching_;
   if (mag_valid && (oR.in_stance || (swing_fits && oL.in_stance))) {
     RelPoseSample<T> s;
     Vec3<T> pR, pL;

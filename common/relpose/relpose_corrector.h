@@ -47,7 +47,7 @@
 
 namespace magstride {
 
-enum class CorrectionMode : uint8_t { kClassical = 0, kPatent = 1, kFused = 2 };
+enum class CorrectionMode : uint8_t { kClassical = 0, kPatent = 1, kFused = 2, kChain = 3 };
 
 template <typename T>
 struct RelPoseConfig {
@@ -97,7 +97,6 @@ struct RelPoseConfig {
   bool patent_step4_yaw = false;
   // Patent mode: a fit's heading is shared by both feet (see apply()).
   bool patent_share_heading = false;
-  bool patent_tilt_moves_position = false;
   // 0: fit and apply at the stance end, in the step. > 0: see "Scheduling".
   int apply_delay_samples = 0;
   bool fit_in_step = true;  // with a delay: run the fit inside step() anyway

@@ -133,7 +133,7 @@ struct RelPoseFitConfig {
   // magnet but does not swing its track about the segment's start, and
   // with the rigid model a stride-long lever turned those mrad into mm of
   // position (docs/relpose-fit.md, "What the rotation turns").
-  bool track_turns_about_vertical = false;
+  bool track_turns_about_vertical = true;
 };
 
 template <typename T>

@@ -25,8 +25,10 @@ error against its truth columns.
   --threshold X       detector threshold (default depends on the detector)
   --window N          detector window in samples (default ~12.5 ms)
   --precision P       float (default, as on the MCU) or double (the oracle)
-  --mode M            classical (default), patent or fused: the magnet
-                      correction (two-foot recordings with magnetometer)
+  --mode M            classical (default), patent, fused or chain: the magnet
+                      correction (two-foot recordings with magnetometer);
+                      chain: patent's resets in both steps 3 and 4, each
+                      fit's heading shared by both feet
   --latitude-deg DEG  for gravity and Earth rate (default 52.23)
   --zv-labels F:COL   take the still decision from column COL of CSV F (one row
                       per recording row, e.g. PyShoe's *_zv.csv) instead of the
@@ -109,7 +111,8 @@ int main(int argc, char** argv) {
       if (md == "classical") opt.mode = CorrectionMode::kClassical;
       else if (md == "patent") opt.mode = CorrectionMode::kPatent;
       else if (md == "fused") opt.mode = CorrectionMode::kFused;
-      else die("--mode is classical, patent or fused");
+      else if (md == "chain") opt.mode = CorrectionMode::kChain;
+      else die("--mode is classical, patent, fused or chain");
     } else if (a == "--precision") {
       const std::string p = next();
       if (p == "float") opt.use_double = false;

@@ -260,7 +260,7 @@ const std::vector<std::string>& param_names() {
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
       "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "fit_variant",
       "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks",
-      "step4", "both_feet", "patent_step4_yaw", "share_heading", "fit_drift", "tilt_lever", "track_yaw"};
+      "step4", "both_feet", "patent_step4_yaw", "share_heading", "fit_drift", "track_yaw"};
   return names;
 }
 
@@ -303,8 +303,6 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         cfg.relpose.apply_delay_samples = static_cast<int>(value);
       } else if (name == "patent_step4_yaw") {
         cfg.relpose.patent_step4_yaw = value != 0.0;
-      } else if (name == "tilt_lever") {
-        cfg.relpose.patent_tilt_moves_position = value != 0.0;
       } else if (name == "track_yaw") {
         cfg.relpose.fit.track_turns_about_vertical = value != 0.0;
       } else if (name == "fit_drift") {
@@ -453,7 +451,8 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
   m["sensor_params"] = sensor_params_path.empty() ? json(nullptr) : json(sensor_params_path);
   m["detector"] = opt.detector == DetectorKind::kShoe ? "shoe" : opt.detector == DetectorKind::kAred ? "ared" : "amvd";
   m["mode"] = opt.mode == CorrectionMode::kClassical ? "classical"
-              : opt.mode == CorrectionMode::kPatent  ? "patent" : "fused";
+              : opt.mode == CorrectionMode::kPatent  ? "patent"
+              : opt.mode == CorrectionMode::kChain   ? "chain" : "fused";
   if (opt.mode != CorrectionMode::kClassical)
     m["fits"] = {{"ran", out.fits.fits}, {"applied", out.fits.applied},
                  {"rejected_by_fit", out.fits.rejected_fit}, {"rejected_by_gate", out.fits.rejected_gate},

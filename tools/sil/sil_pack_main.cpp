@@ -24,7 +24,7 @@ correction mode, magnet geometry from the sidecar), then one 72-byte record
 per sample with both IMUs and the magnetometer.
 
   -o, --output FILE   output stream (written atomically)
-  --mode M            classical | patent | fused (default fused; needs the
+  --mode M            classical | patent | fused | chain (default fused; needs the
                       sidecar's magnet geometry unless classical)
   --fit-delay N       samples between a stance end and its correction
                       (default 80: 200 ms at 400 Hz, the MCU's fit budget)
@@ -70,7 +70,8 @@ int main(int argc, char** argv) {
   if (mode == "classical") h.mode = 0;
   else if (mode == "patent") h.mode = 1;
   else if (mode == "fused") h.mode = 2;
-  else die("--mode must be classical, patent or fused");
+  else if (mode == "chain") h.mode = 3;
+  else die("--mode must be classical, patent, fused or chain");
   h.feet_present = static_cast<uint8_t>((r.feet[0].present ? 1 : 0) | (r.feet[1].present ? 2 : 0));
   if (h.feet_present == 0) die(in_path + ": no IMU columns", 1);
   std::vector<int64_t> dts;
