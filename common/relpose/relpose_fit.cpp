@@ -118,7 +118,6 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
 
   Vec3<T> T_c = T_init;
   Mat3<T> C_c = Mat3<T>::Identity();
-  Vec3<T> rot = Vec3<T>::Zero();  // accumulated for the prior (small angles)
   Vec3<T> V = Vec3<T>::Zero();
 
   // One pass: centred normal equations, weighted cost, ambient estimate.
@@ -149,7 +148,12 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   };
   // Residuals of the last accumulate(), for the robust weights.
   Vec3<T> res[SegmentBuffer<T>::kCapacity];
-  auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc, const Vec3<T>& rv, const Vec3<T>& Vd) {
+  auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc, const Vec3<T>& Vd) {
+    // The prior is on C_c's rotation vector (as Ceres' angle-axis has it),
+    // and so is the track's heading: C_c's z. Their Jacobians are taken as
+    // the increments' (exact at C_c = I and close by: the cost each trial
+    // step is judged by is exact).
+    const Vec3<T> rv = rotvec_from_quat(Quat<T>(Cc).normalized());
     Normal N;
     MatP JtJ = MatP::Zero();
     VecP Jtr = VecP::Zero();
@@ -158,6 +162,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     T wsum = T(0), rr = T(0);
     Mat3<T> Rsum = Mat3<T>::Zero();  // sum w R_s            (moving only)
     JacP RJsum = JacP::Zero();  // sum w R_s J
+    const T heading = config_.track_turns_about_vertical ? rv.z() : T(0);
     Vec3<T> Rrsum = Vec3<T>::Zero();  // sum w R_s r
     N.ok = true;
     N.ambient_nav.setZero();
@@ -168,7 +173,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       Eigen::Matrix<T, 3, 6> J6;
       const T dt = drift ? seg[i].time_s - t_end : T(0);
       const bool ok = config_.track_turns_about_vertical
-                          ? predict(seg[i], pivot, Vec3<T>(Tc + dt * Vd), Cc, rv.z(), b, &J6)
+                          ? predict(seg[i], pivot, Vec3<T>(Tc + dt * Vd), Cc, heading, b, &J6)
                           : predict(seg[i], pivot, Vec3<T>(Tc + dt * Vd), Cc, b, &J6);
       if (!ok) {
         N.ok = false;
@@ -276,10 +281,10 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     }
   };
 
-  Normal N = accumulate(T_c, C_c, rot, V);
+  Normal N = accumulate(T_c, C_c, V);
   if (N.ok && moving) {
     beta0 = N.beta;  // again about the ambient just found
-    N = accumulate(T_c, C_c, rot, V);
+    N = accumulate(T_c, C_c, V);
   }
   refresh_weights(N);
   if (!N.ok) return out;
@@ -298,13 +303,11 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     const VecP dx = llt.solve(N.g);
     const Vec3<T> T_try = T_c + dx.template segment<3>(0);
     const Mat3<T> C_try = quat_from_rotvec(Vec3<T>(dx.template segment<3>(3))).toRotationMatrix() * C_c;
-    const Vec3<T> rot_try = rot + dx.template segment<3>(3);
     const Vec3<T> V_try = V + dx.template segment<3>(6);
-    const Normal Nt = accumulate(T_try, C_try, rot_try, V_try);
+    const Normal Nt = accumulate(T_try, C_try, V_try);
     if (Nt.ok && Nt.cost < N.cost) {
       T_c = T_try;
       C_c = C_try;
-      rot = rot_try;
       V = V_try;
       // The trial pass already linearised at the new point (with the current
       // weights); only the robust weights are refreshed from its residuals.
@@ -315,7 +318,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       // against the old weights' cost stopped half the fits short of the
       // optimum, up to 9 mm and 40 mrad away).
       beta0 = N.beta;
-      N = accumulate(T_c, C_c, rot, V);
+      N = accumulate(T_c, C_c, V);
       lambda *= T(0.1);
       last_step = dx.template head<6>().norm();
     } else {

@@ -1,10 +1,11 @@
 // The independent check of the fixed-iteration T_c/C_c fit: the same cost
 //   J = sum_i rho_k( |sqrt(info_i)/sigma (y_i - b_i(T_c, C_c) - c)|^2 ) + |rot|^2 / prior^2
 // (Huber rho at k sigma, the ambient c explicit instead of eliminated, C_c =
-// exp([rot x])) minimised by Ceres with automatic differentiation to full
-// convergence, on random segments; the firmware's 6 Levenberg-Marquardt
-// iterations must land within 0.15 of their own 1-sigma of
-// Ceres' optimum.
+// exp([rot x]); the track turned by C_c about p_0 (rigid) or about the
+// vertical by rot's z, the default) minimised by Ceres with automatic
+// differentiation to full convergence, on random segments; the firmware's 6
+// Levenberg-Marquardt iterations must land within 0.15 of their own 1-sigma
+// of Ceres' optimum.
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -30,9 +31,11 @@ Eigen::Matrix<S, 3, 1> dipole(const Eigen::Matrix<S, 3, 1>& r) {
   return S(0.1) * (S(3) * m.dot(r) / (d2 * d2 * d) * r - m / (d2 * d));
 }
 
+// rigid: the track turns with C_c about p_0 (the document's model); else
+// only about the vertical, by rot's z (RelPoseFitConfig::track_turns_about_vertical).
 struct SampleCost {
-  SampleCost(const RelPoseSample<double>& s, const Eigen::Vector3d& pivot, double scale)
-      : s_(s), pivot_(pivot), scale_(scale) {}
+  SampleCost(const RelPoseSample<double>& s, const Eigen::Vector3d& pivot, double scale, bool rigid = false)
+      : s_(s), pivot_(pivot), scale_(scale), rigid_(rigid) {}
   template <typename S>
   bool operator()(const S* T_c, const S* rot, const S* ambient, S* res) const {
     S Rrow[9];
@@ -41,7 +44,13 @@ struct SampleCost {
     C << Rrow[0], Rrow[1], Rrow[2], Rrow[3], Rrow[4], Rrow[5], Rrow[6], Rrow[7], Rrow[8];
     const Eigen::Matrix<S, 3, 1> T(T_c[0], T_c[1], T_c[2]);
     const Eigen::Matrix<S, 3, 1> pv = pivot_.cast<S>();
-    const Eigen::Matrix<S, 3, 1> p = pv + C * (s_.magnet_pos_n_m.cast<S>() - pv) + T;
+    Eigen::Matrix<S, 3, 3> C_track = C;
+    if (!rigid_) {
+      using std::cos;
+      using std::sin;
+      C_track << cos(rot[2]), -sin(rot[2]), S(0), sin(rot[2]), cos(rot[2]), S(0), S(0), S(0), S(1);
+    }
+    const Eigen::Matrix<S, 3, 1> p = pv + C_track * (s_.magnet_pos_n_m.cast<S>() - pv) + T;
     const Eigen::Matrix<S, 3, 3> Q = C * s_.C_nav_from_magnet.cast<S>();
     const Eigen::Matrix<S, 3, 1> B = dipole<S>(Q.transpose() * (s_.sensor_pos_n_m.cast<S>() - p));
     const Eigen::Matrix<S, 3, 1> b = s_.C_nav_from_sensor.transpose().cast<S>() * (Q * B);
@@ -51,6 +60,7 @@ struct SampleCost {
   RelPoseSample<double> s_;
   Eigen::Vector3d pivot_;
   double scale_;
+  bool rigid_;
 };
 
 // A zero-mean prior on a 3-vector, w = 1/sigma: the rotation's, and the
@@ -87,7 +97,7 @@ Eigen::Matrix3d rot_of(const Eigen::Vector3d& rv) {
 // would log it (with the relative pose error T_true/rot_true in it), and
 // readings from the true poses: dipole + ambient + noise.
 SegmentBuffer<double> random_segment(std::mt19937_64& rng, Eigen::Vector3d& T_true, Eigen::Vector3d& rot_true,
-                                     bool clean = false) {
+                                     bool clean = false, bool rigid = false) {
   std::normal_distribution<double> nd;
   std::uniform_real_distribution<double> ud(-1, 1);
   SegmentBuffer<double> seg;
@@ -109,7 +119,8 @@ SegmentBuffer<double> random_segment(std::mt19937_64& rng, Eigen::Vector3d& T_tr
     s.C_nav_from_magnet = rot_of(Eigen::Vector3d(0, 0.6 * std::sin(2 * M_PI * t), 0)) *
                           rot_of(Eigen::Vector3d(M_PI / 2, 0, 0));  // moment across the foot
     if (i == 0) pivot = s.magnet_pos_n_m;
-    const Eigen::Vector3d p_true = pivot + C_true * (s.magnet_pos_n_m - pivot) + T_true;
+    const Eigen::Matrix3d C_track = rigid ? C_true : rot_of(Eigen::Vector3d(0, 0, rot_true.z()));
+    const Eigen::Vector3d p_true = pivot + C_track * (s.magnet_pos_n_m - pivot) + T_true;
     const Eigen::Matrix3d Q_true = C_true * s.C_nav_from_magnet;
     const Eigen::Vector3d B = dipole<double>(Q_true.transpose() * (s.sensor_pos_n_m - p_true));
     s.field_uT = C_sensor.transpose() * (Q_true * B) + ambient;
@@ -122,8 +133,9 @@ SegmentBuffer<double> random_segment(std::mt19937_64& rng, Eigen::Vector3d& T_tr
   return seg;
 }
 
-TEST(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) {
+void lands_on_ceres_optimum(bool rigid) {
   RelPoseFitConfig<double> cfg;
+  cfg.track_turns_about_vertical = !rigid;
   if (getenv("RELPOSE_ITER")) cfg.iterations = atoi(getenv("RELPOSE_ITER"));
   const RelPoseFit<double> fit(cfg, DipoleField<double>(Eigen::Vector3d(0, 0, kMoment), Eigen::Vector3d::Zero()));
   std::mt19937_64 rng(std::random_device{}());
@@ -134,7 +146,7 @@ TEST(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) {
   double worst_T = 0, worst_rot = 0;
   for (int trial = 0; trial < 60; ++trial) {
     Eigen::Vector3d T_true, rot_true;
-    const SegmentBuffer<double> seg = random_segment(rng, T_true, rot_true);
+    const SegmentBuffer<double> seg = random_segment(rng, T_true, rot_true, false, rigid);
     const RelPoseFitResult<double> r = fit.fit(seg);
     if (r.status != FitStatus::kOk) continue;
 
@@ -148,7 +160,7 @@ TEST(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) {
       const double rel = cfg.model_rel_error * b.norm() / cfg.noise_uT;
       const double scale = std::sqrt(1.0 / (1.0 + rel * rel)) / cfg.noise_uT;
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SampleCost, 3, 3, 3, 3>(
-                                   new SampleCost(seg[i], r.pivot_n_m, scale)),
+                                   new SampleCost(seg[i], r.pivot_n_m, scale, rigid)),
                                new ceres::HuberLoss(cfg.huber_k), T_c, rot, amb);
     }
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PriorCost, 3, 3>(new PriorCost(1.0 / cfg.prior_rot_rad)),
@@ -176,13 +188,19 @@ TEST(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) {
     }
     ++compared;
   }
-  std::printf("%d segments compared: worst |fit - Ceres| = %.3f sigma (T_c), %.3f sigma (rotation)\n", compared, worst_T,
-              worst_rot);
+  std::printf("%s: %d segments compared: worst |fit - Ceres| = %.3f sigma (T_c), %.3f sigma (rotation)\n",
+              rigid ? "rigid" : "track about the vertical", compared, worst_T, worst_rot);
   EXPECT_GE(compared, 15);  // the rest the fit itself rejects (weak geometry, outliers): not compared
-  // Measured: worst 0.023 sigma (T_c) and 0.067 sigma (rotation) over 30 runs.
+  // Measured over 15 runs of 6 iterations: rigid worst 0.000 sigma (T_c and
+  // rotation: since the fit's prior is on C_c's rotation vector, as here);
+  // track about the vertical 0.003 (T_c) and 0.029 sigma (rotation), its
+  // heading's Jacobian being the increment's.
   EXPECT_LT(worst_T, 0.15);
   EXPECT_LT(worst_rot, 0.15);
 }
+
+TEST(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) { lands_on_ceres_optimum(false); }
+TEST(RelPoseFitCeres, RigidFitLandsOnCeresOptimum) { lands_on_ceres_optimum(true); }
 
 }  // namespace
 }  // namespace magstride
@@ -347,9 +365,11 @@ TEST(RelPoseFitCeres, Step4FitLandsOnCeresOptimum) {
               compared, passed, worst_T, worst_rot, worst_T_refused, worst_rot_refused);
   EXPECT_GE(compared, 30);
   EXPECT_GE(passed, 5);
-  // Measured over 30 runs of 40 segments: at most 0.003 sigma (T_c) and
-  // 0.051 sigma (rotation) where the fit passed its gate (9-23 per run);
-  // where the rms gate refused it (outliers), up to 0.023 / 0.189 sigma.
+  // Measured over 15 runs of 40 segments: at most 0.001 sigma (T_c and
+  // rotation) where the fit passed its gate (13-17 per run), 0.003 where the
+  // rms gate refused it (outliers); before the fit's prior was put on C_c's
+  // rotation vector as here (it was on the sum of the increments): 0.051
+  // and 0.189 sigma.
   EXPECT_LT(worst_T, 0.15);
   EXPECT_LT(worst_rot, 0.15);
   EXPECT_LT(worst_T_refused, 0.3);

@@ -28,14 +28,19 @@ struct Swing {
   Matrix3d true_C;
 };
 
+// The track error: turned about the vertical through its start by err_rot's
+// heading (a foot's heading error swings its track; its tilt error turns its
+// magnet, not its track: RelPoseFitConfig::track_turns_about_vertical), or
+// with rigid_track by all of err_rot, as the document's rigid C_c.
 Swing make_swing(sim::Rng& rng, const Vector3d& err_T, const Vector3d& err_rot, double lateral_m,
-                 double noise_uT, bool moving = true) {
+                 double noise_uT, bool moving = true, bool rigid_track = false) {
   sim::CylinderMagnet cyl;
   cyl.build();
   const Vector3d ambient_sensor(18.0, -40.0, 25.0);  // Earth + anomaly + hard iron, constant
   const Matrix3d C_sensor = rot(Vector3d(0.02, -0.03, 1.2));
   const Vector3d sensor(0.0, 0.0, 0.07);
   const Matrix3d C_e = rot(err_rot);
+  const Matrix3d C_track = rigid_track ? C_e : rot(Vector3d(0, 0, err_rot.z()));
   Swing sw;
   Vector3d p_true0 = Vector3d::Zero();
   const int n = 90;  // ~0.6 s at 155 Hz
@@ -52,7 +57,7 @@ Swing make_swing(sim::Rng& rng, const Vector3d& err_T, const Vector3d& err_rot, 
     RelPoseSample<double> smp;
     smp.sensor_pos_n_m = sensor;
     smp.C_nav_from_sensor = C_sensor;
-    smp.magnet_pos_n_m = p_true0 + err_T + C_e * (p_true - p_true0);
+    smp.magnet_pos_n_m = p_true0 + err_T + C_track * (p_true - p_true0);
     smp.C_nav_from_magnet = C_e * C_m_true;
     smp.field_uT = b_true + ambient_sensor +
                    Vector3d(rng.normal(noise_uT), rng.normal(noise_uT), rng.normal(noise_uT));
@@ -98,16 +103,50 @@ TEST(RelPoseFit, JacobianMatchesCentralDifferences) {
   }
 }
 
-TEST(RelPoseFit, RecoversAKnownRelativePoseErrorDespiteTheFiniteMagnet) {
+// The same for the track turned about the vertical only: the heading psi
+// follows the rotation's z increment, the attitude takes all of it.
+TEST(RelPoseFit, TrackYawJacobianMatchesCentralDifferences) {
+  sim::Rng rng(98);
+  const RelPoseFit<double> fit(RelPoseFitConfig<double>(), nominal_magnet());
+  const Swing sw = make_swing(rng, Vector3d(0.01, -0.02, 0.005), Vector3d(0.02, -0.01, 0.03), -0.2, 0.0);
+  const Vector3d pivot = sw.estimated[0].magnet_pos_n_m;
+  const Vector3d T0(0.003, -0.004, 0.002);
+  const Matrix3d C0 = rot(Vector3d(0.01, 0.02, -0.015));
+  const double psi0 = -0.015;
+  for (int i = 0; i < sw.estimated.size(); i += 7) {
+    Vector3d b;
+    Eigen::Matrix<double, 3, 6> J;
+    ASSERT_TRUE(fit.predict(sw.estimated[i], pivot, T0, C0, psi0, b, &J));
+    Eigen::Matrix<double, 3, 6> Jn;
+    const double h = 1e-6;
+    for (int j = 0; j < 6; ++j) {
+      Vector3d dp = Vector3d::Zero();
+      dp(j % 3) = h;
+      Vector3d bp, bm;
+      if (j < 3) {
+        fit.predict(sw.estimated[i], pivot, T0 + dp, C0, psi0, bp, nullptr);
+        fit.predict(sw.estimated[i], pivot, T0 - dp, C0, psi0, bm, nullptr);
+      } else {
+        fit.predict(sw.estimated[i], pivot, T0, rot(dp) * C0, psi0 + dp.z(), bp, nullptr);
+        fit.predict(sw.estimated[i], pivot, T0, rot(-dp) * C0, psi0 - dp.z(), bm, nullptr);
+      }
+      Jn.col(j) = (bp - bm) / (2 * h);
+    }
+    EXPECT_LT((J - Jn).norm() / std::max(1.0, Jn.norm()), 1e-6) << "sample " << i;
+  }
+}
+
+void recovers_known_error(bool rigid) {
   sim::Rng rng(2026);
   RelPoseFitConfig<double> cfg;
+  cfg.track_turns_about_vertical = !rigid;
   const RelPoseFit<double> fit(cfg, nominal_magnet());
   int ok = 0;
   std::vector<double> errors;
   for (int trial = 0; trial < 20; ++trial) {
     const Vector3d eT(rng.normal(0.03), rng.normal(0.03), rng.normal(0.02));
     const Vector3d eR(rng.normal(0.03), rng.normal(0.03), rng.normal(0.03));
-    const Swing sw = make_swing(rng, eT, eR, -rng.uniform(0.15, 0.25), 0.4);
+    const Swing sw = make_swing(rng, eT, eR, -rng.uniform(0.15, 0.25), 0.4, true, rigid);
     const auto res = fit.fit(sw.estimated);
     if (res.status != FitStatus::kOk) continue;
     ++ok;
@@ -122,11 +161,19 @@ TEST(RelPoseFit, RecoversAKnownRelativePoseErrorDespiteTheFiniteMagnet) {
   }
   EXPECT_GE(ok, 18);
   std::sort(errors.begin(), errors.end());
-  // Measured: median 2.8 mm, worst 1.6 cm over these 20 seeded swings with
-  // 2-4 cm / 2-3 deg initial errors and 0.4 uT noise.
+  std::printf("%s track error, 20 swings: T_c error median %.4f m, worst %.4f m\n", rigid ? "rigid" : "heading-only",
+              errors[errors.size() / 2], errors.back());
+  // Measured: heading-only track error (the default model) median 1.7 mm,
+  // worst 5.4 mm; rigid (the document's model on its own kind of error)
+  // median 2.6 mm, worst 1.0 cm; 20 seeded swings with 2-4 cm / 2-3 deg
+  // initial errors and 0.4 uT noise.
   EXPECT_LT(errors[errors.size() / 2], 0.005);
   EXPECT_LT(errors.back(), 0.025);
 }
+
+TEST(RelPoseFit, RecoversAKnownRelativePoseErrorDespiteTheFiniteMagnet) { recovers_known_error(false); }
+// The document's rigid C_c on a track error of that kind.
+TEST(RelPoseFit, RigidModelRecoversARigidTrackError) { recovers_known_error(true); }
 
 TEST(RelPoseFit, RejectsAStillMagnetAndAFarOne) {
   sim::Rng rng(5);
