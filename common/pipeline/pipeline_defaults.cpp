@@ -67,7 +67,6 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   b.apply_delay_samples = a.apply_delay_samples;
   b.fit.variant = a.fit.variant;
   b.fit.track_turns_about_vertical = a.fit.track_turns_about_vertical;
-  b.fit.drift_sigma_mps = T(a.fit.drift_sigma_mps);
   b.fit_in_step = a.fit_in_step;
   b.sensor_swing_fits = a.sensor_swing_fits;
   b.fused_both_feet = a.fused_both_feet;

@@ -258,7 +258,6 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
   if (!merged_) {
     if (oL.aligned && oR.aligned && oL.in_stance && oR.in_stance) {
       merge_frames(left, right);
-      epoch_us_ = oR.time_us;
     }
     return false;
   }
@@ -277,7 +276,6 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
     s.magnet_pos_n_m = pL + CL * config_.magnet_pos_left_body_m;
     s.C_nav_from_magnet = CL * config_.C_left_body_from_magnet;
     s.field_uT = mag_uT;
-    s.time_s = T(double(oR.time_us - epoch_us_) * 1e-6) - back * T(double(oR.time_us - prev_time_us_) * 1e-6);
     if (oR.in_stance) segment_.push(s);
     if (swing_fits && oL.in_stance) swing_segment_.push(s);
   }

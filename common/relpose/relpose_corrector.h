@@ -220,7 +220,6 @@ class RelPoseCorrector {
   Eigen::Matrix<T, 6, 6> other_R_ = Eigen::Matrix<T, 6, 6>::Zero();
   // Both feet's states at the previous step (after its corrections).
   bool have_prev_ = false;
-  int64_t epoch_us_ = 0;  // the samples' clock (RelPoseSample::time_s) starts at the merge
   int64_t prev_time_us_ = 0;
   Vec3<T> prev_pos_m_[2] = {Vec3<T>::Zero(), Vec3<T>::Zero()};
   Quat<T> prev_q_[2] = {Quat<T>::Identity(), Quat<T>::Identity()};

@@ -69,13 +69,12 @@ bool RelPoseFit<T>::predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, con
 
 template <typename T>
 RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T>& T_init, int iterations) const {
-  // Unknowns: T_c (0-2), rotation (3-5), drift V (6-8; held at zero by its
-  // prior and zero Jacobian columns when drift_sigma_mps is 0).
-  constexpr int kP = 9;
+  // Unknowns: T_c (0-2), rotation (3-5); step 4's nuisance (e, o) is 6 too.
+  constexpr int kP = 6;
   using MatP = Eigen::Matrix<T, kP, kP>;
   using VecP = Eigen::Matrix<T, kP, 1>;
   using JacP = Eigen::Matrix<T, 3, kP>;
-  using Mat6 = Eigen::Matrix<T, 6, 6>;  // step 4's nuisance (e, o)
+  using Mat6 = Eigen::Matrix<T, 6, 6>;
   using Vec6 = Eigen::Matrix<T, 6, 1>;
   RelPoseFitResult<T> out;
   out.kind = seg.kind();
@@ -112,13 +111,9 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
 
   const T inv_var = T(1) / (config_.noise_uT * config_.noise_uT);
   const T prior_w = T(1) / (config_.prior_rot_rad * config_.prior_rot_rad);
-  const bool drift = config_.drift_sigma_mps > T(0);
-  const T drift_w = drift ? T(1) / (config_.drift_sigma_mps * config_.drift_sigma_mps) : T(1);
-  const T t_end = seg[n - 1].time_s;
 
   Vec3<T> T_c = T_init;
   Mat3<T> C_c = Mat3<T>::Identity();
-  Vec3<T> V = Vec3<T>::Zero();
 
   // One pass: centred normal equations, weighted cost, ambient estimate.
   struct Normal {
@@ -140,15 +135,13 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   // ambient is ~50 uT against sub-uT residuals, and in float the reduced cost
   // would otherwise be lost in the cancellation of squares.
   Vec6 beta0 = Vec6::Zero();
-  auto add_priors = [&](Normal& N, const Vec3<T>& rv, const Vec3<T>& Vd) {
+  auto add_prior = [&](Normal& N, const Vec3<T>& rv) {
     for (int j = 3; j < 6; ++j) N.H(j, j) += prior_w;
-    N.g.template segment<3>(3) -= prior_w * rv;
-    for (int j = 6; j < 9; ++j) N.H(j, j) += drift_w;
-    N.g.template segment<3>(6) -= drift_w * Vd;
+    N.g.template tail<3>() -= prior_w * rv;
   };
   // Residuals of the last accumulate(), for the robust weights.
   Vec3<T> res[SegmentBuffer<T>::kCapacity];
-  auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc, const Vec3<T>& Vd) {
+  auto accumulate = [&](const Vec3<T>& Tc, const Mat3<T>& Cc) {
     // The prior is on C_c's rotation vector (as Ceres' angle-axis has it),
     // and so is the track's heading: C_c's z. Their Jacobians are taken as
     // the increments' (exact at C_c = I and close by: the cost each trial
@@ -170,18 +163,13 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     for (int i = 0; i < n; ++i) {
       if (!use[i]) continue;
       Vec3<T> b;
-      Eigen::Matrix<T, 3, 6> J6;
-      const T dt = drift ? seg[i].time_s - t_end : T(0);
-      const bool ok = config_.track_turns_about_vertical
-                          ? predict(seg[i], pivot, Vec3<T>(Tc + dt * Vd), Cc, heading, b, &J6)
-                          : predict(seg[i], pivot, Vec3<T>(Tc + dt * Vd), Cc, b, &J6);
+      JacP J;
+      const bool ok = config_.track_turns_about_vertical ? predict(seg[i], pivot, Tc, Cc, heading, b, &J)
+                                                         : predict(seg[i], pivot, Tc, Cc, b, &J);
       if (!ok) {
         N.ok = false;
         return N;
       }
-      JacP J;
-      J.template leftCols<6>() = J6;
-      J.template rightCols<3>() = dt * J6.template leftCols<3>();
       Vec3<T> r = seg[i].field_uT - b;
       if (config_.variant == FitVariant::kGeomagneticResidual) {
         // Variant B: the magnitude of what the magnet does not explain must
@@ -251,12 +239,11 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       // Data part at beta: r'Wr - 2 a_s'db + db'M db, with M db = a - rho [de; 0].
       const T de2 = dbeta.template head<3>().squaredNorm();
       N.data_cost = inv_var * (rr - T(2) * a_s.dot(dbeta) + dbeta.dot(a) - rho * de2);
-      N.cost = N.data_cost + inv_var * rho * beta.template head<3>().squaredNorm() + prior_w * rv.squaredNorm() +
-               drift_w * Vd.squaredNorm();
+      N.cost = N.data_cost + inv_var * rho * beta.template head<3>().squaredNorm() + prior_w * rv.squaredNorm();
       N.ambient_nav = beta.template head<3>();
       N.ambient = beta.template tail<3>();
       N.beta = beta;
-      add_priors(N, rv, Vd);
+      add_prior(N, rv);
       return N;
     }
     const JacP Jm = Jsum / wsum;
@@ -264,9 +251,9 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     N.H = inv_var * (JtJ - wsum * Jm.transpose().lazyProduct(Jm));
     N.g = inv_var * (Jtr - wsum * Jm.transpose().lazyProduct(rm));
     N.data_cost = inv_var * (rr - wsum * rm.squaredNorm());
-    N.cost = N.data_cost + prior_w * rv.squaredNorm() + drift_w * Vd.squaredNorm();
+    N.cost = N.data_cost + prior_w * rv.squaredNorm();
     N.ambient = rm;
-    add_priors(N, rv, Vd);
+    add_prior(N, rv);
     return N;
   };
   // Huber weights from the residuals of the accepted linearisation point.
@@ -281,10 +268,10 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     }
   };
 
-  Normal N = accumulate(T_c, C_c, V);
+  Normal N = accumulate(T_c, C_c);
   if (N.ok && moving) {
     beta0 = N.beta;  // again about the ambient just found
-    N = accumulate(T_c, C_c, V);
+    N = accumulate(T_c, C_c);
   }
   refresh_weights(N);
   if (!N.ok) return out;
@@ -303,12 +290,10 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     const VecP dx = llt.solve(N.g);
     const Vec3<T> T_try = T_c + dx.template segment<3>(0);
     const Mat3<T> C_try = quat_from_rotvec(Vec3<T>(dx.template segment<3>(3))).toRotationMatrix() * C_c;
-    const Vec3<T> V_try = V + dx.template segment<3>(6);
-    const Normal Nt = accumulate(T_try, C_try, V_try);
+    const Normal Nt = accumulate(T_try, C_try);
     if (Nt.ok && Nt.cost < N.cost) {
       T_c = T_try;
       C_c = C_try;
-      V = V_try;
       // The trial pass already linearised at the new point (with the current
       // weights); only the robust weights are refreshed from its residuals.
       N = Nt;
@@ -318,9 +303,9 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       // against the old weights' cost stopped half the fits short of the
       // optimum, up to 9 mm and 40 mrad away).
       beta0 = N.beta;
-      N = accumulate(T_c, C_c, V);
+      N = accumulate(T_c, C_c);
       lambda *= T(0.1);
-      last_step = dx.template head<6>().norm();
+      last_step = dx.norm();
     } else {
       lambda *= T(10);
       last_step = T(0);
@@ -329,7 +314,6 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
 
   out.T_c_m = T_c;
   out.rot_c_rad = rotvec_from_quat(Quat<T>(C_c).normalized());
-  out.drift_mps = V;
   out.ambient_sensor_uT = N.ambient;
   out.ambient_nav_uT = N.ambient_nav;
   T wsum = T(0);
@@ -345,9 +329,8 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     return out;
   }
   // Column by column: a matrix right side takes Eigen's blocked triangular
-  // solve, whose heap fallback the target forbids. The pose block of the
-  // inverse is the pose's covariance with the drift marginalised.
-  for (int j = 0; j < 6; ++j) out.covariance.col(j) = VecP(llt.solve(VecP::Unit(j))).template head<6>();
+  // solve, whose heap fallback the target forbids.
+  for (int j = 0; j < 6; ++j) out.covariance.col(j) = llt.solve(VecP::Unit(j));
   const T pos_sigma = std::sqrt(out.covariance.template block<3, 3>(0, 0).diagonal().maxCoeff());
   if (!(pos_sigma <= config_.max_pos_sigma_m)) {
     out.status = FitStatus::kIllConditioned;

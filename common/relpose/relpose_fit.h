@@ -8,9 +8,14 @@
 // foot's track, lever arm and mounting applied) and the reading y_i (sensor
 // axes, uT).
 //
-// Correction (decided here, the document leaves it open): C_c rotates the
-// magnet's segment about its first position p_0, then T_c translates it:
-//   p_i' = p_0 + C_c (p_i - p_0) + T_c,   R_m,i' = C_c R_m,i.
+// Correction (decided here, the document leaves it open): C_c turns the
+// magnet's attitude, and its track about the first position p_0 by C_c's
+// heading psi only (RelPoseFitConfig::track_turns_about_vertical, default;
+// or by all of C_c, the rigid model), then T_c translates it:
+//   p_i' = p_0 + Rz(psi) (p_i - p_0) + T_c,   R_m,i' = C_c R_m,i.
+// A foot's tilt error (its accelerometer bias over g) is constant and turns
+// its magnet, not its track; the rigid model swung the track about p_0 by it
+// and, over a stride-long lever, put mm of error into T_c.
 // Prediction: b_i = R_s,i' R_m,i' B(R_m,i'' (s_i - p_i')) with B the magnet
 // model in its own frame.
 //
@@ -24,7 +29,10 @@
 // Jacobians (left increments C_c <- exp([dth x]) C_c, T_c <- T_c + dT), with
 // Q = R_m,i', J = dB/dv at v = Q' u, u = s_i - p_i', q = s_i - p_0 - T_c:
 //   db/dT   = -R_s' Q J Q'
-//   db/dth  = -R_s' [(Q B) x] + R_s' Q J Q' [q x]
+//   db/dth  = -R_s' [(Q B) x] + R_s' Q J Q' [q x]             (rigid)
+//   db/dth  = -R_s' [(Q B) x] + R_s' Q J Q' ([u x] + [a x] e_z e_z')
+//             with a = Rz(psi) (p_i - p_0), psi taken to follow dth_z
+//             (track about the vertical)
 // Derivation in docs/relpose-fit.md; tests/unit/relpose_test.cpp checks both
 // against central differences.
 //
@@ -48,10 +56,6 @@ struct RelPoseSample {
   Vec3<T> magnet_pos_n_m = Vec3<T>::Zero();
   Mat3<T> C_nav_from_magnet = Mat3<T>::Identity();
   Vec3<T> field_uT = Vec3<T>::Zero();
-  // The reading's instant, seconds on the corrector's clock (only
-  // differences within a segment are used: float keeps them to 1 ms after
-  // 4 h, where a drift of a few cm/s moves nothing).
-  T time_s = T(0);
 };
 
 // Which foot stands still during the segment. kSensorStill: METHOD.md step 3,
@@ -116,23 +120,15 @@ struct RelPoseFitConfig {
   T max_pos_sigma_m = T(0.05);   // reject when the position is less determined
   T max_rms_norm = T(2.0);       // reject when the weighted rms residual exceeds this many sigmas
   int min_samples = 12;
-  // The moved foot's track error is not rigid over a segment: it grows
-  // through the swing (on the simulator's ideal sensors, 13 mm of height in
-  // a 0.31 s segment), and a rigid fit lands on its weighted mean, not on its
-  // end value. With drift_sigma_mps > 0 the fit also estimates a constant
-  // drift V of the magnet's relative position (3 more unknowns, a zero-mean
-  // prior of this sigma): the segment's correction at sample i is T_c +
-  // V (t_i - t_end), and T_c is the error at the segment's end, where the
-  // correction is applied (docs/relpose-fit.md, "Drift within a segment").
-  // 0: the rigid fit (the document's).
-  T drift_sigma_mps = T(0);
   // What the rotation turns. false: the magnet's track and its attitude
   // (the document's rigid C_c). true: the attitude by all of C_c, the track
   // only about the vertical (through p_0, by C_c's heading): a foot's tilt
   // error (its accelerometer bias over g: a few mrad, constant) turns its
   // magnet but does not swing its track about the segment's start, and
   // with the rigid model a stride-long lever turned those mrad into mm of
-  // position (docs/relpose-fit.md, "What the rotation turns").
+  // position (docs/relpose-fit.md, "What the rotation turns"). Measured,
+  // straight59 20 seeds, chain mode: body 0.310 -> 0.276 m, height 0.179 ->
+  // 0.150 m; fused and classical unchanged within 2 cm.
   bool track_turns_about_vertical = true;
 };
 
@@ -141,7 +137,6 @@ struct RelPoseFitResult {
   FitStatus status = FitStatus::kTooFewSamples;
   Vec3<T> T_c_m = Vec3<T>::Zero();
   Vec3<T> rot_c_rad = Vec3<T>::Zero();  // C_c = exp([rot x])
-  Vec3<T> drift_mps = Vec3<T>::Zero();  // V (drift_sigma_mps > 0)
   Eigen::Matrix<T, 6, 6> covariance = Eigen::Matrix<T, 6, 6>::Zero();  // [T_c; rot]
   // Eliminated ambient: kSensorStill the constant c; kSensorMoving the hard
   // iron o, with the field in the navigation frame in ambient_nav_uT.

@@ -260,7 +260,7 @@ const std::vector<std::string>& param_names() {
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
       "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "fit_variant",
       "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks",
-      "step4", "both_feet", "patent_step4_yaw", "share_heading", "fit_drift", "track_yaw"};
+      "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw"};
   return names;
 }
 
@@ -305,8 +305,6 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         cfg.relpose.patent_step4_yaw = value != 0.0;
       } else if (name == "track_yaw") {
         cfg.relpose.fit.track_turns_about_vertical = value != 0.0;
-      } else if (name == "fit_drift") {
-        cfg.relpose.fit.drift_sigma_mps = value;
       } else if (name == "share_heading") {
         cfg.relpose.patent_share_heading = value != 0.0;
       } else if (name == "both_feet") {
