@@ -39,16 +39,22 @@ bool RelPoseFit<T>::predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, con
 }
 
 template <typename T>
-bool RelPoseFit<T>::predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
-                            const Mat3<T>& C_c, T heading_rad, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const {
+Mat3<T> RelPoseFit<T>::heading_turn(T heading_rad) {
+  const T c = std::cos(heading_rad), sn = std::sin(heading_rad);
+  Mat3<T> Rz;
+  Rz << c, -sn, T(0), sn, c, T(0), T(0), T(0), T(1);
+  return Rz;
+}
+
+template <typename T>
+bool RelPoseFit<T>::predict_turned(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
+                                   const Mat3<T>& C_c, const Mat3<T>& Rz, Vec3<T>& b_uT,
+                                   Eigen::Matrix<T, 3, 6>* J) const {
   // p = p_0 + Rz(psi) (p_i - p_0) + T_c, Q = C_c R_m. With left increments
   // on C_c and psi following its z increment:
   //   db/dth = -R_s' [(Q B) x] + A [u x] + (A [(p - p_0 - T_c) x] e_z) e_z',
   // A = R_s' Q J Q', u = s - p: the rigid model's A [q x] keeps only its z
   // column for the track (docs/relpose-fit.md).
-  const T c = std::cos(heading_rad), sn = std::sin(heading_rad);
-  Mat3<T> Rz;
-  Rz << c, -sn, T(0), sn, c, T(0), T(0), T(0), T(1);
   const Vec3<T> arm = Rz * (s.magnet_pos_n_m - pivot);
   const Vec3<T> p = pivot + arm + T_c;
   const Mat3<T> Q = C_c * s.C_nav_from_magnet;
@@ -155,7 +161,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     T wsum = T(0), rr = T(0);
     Mat3<T> Rsum = Mat3<T>::Zero();  // sum w R_s            (moving only)
     JacP RJsum = JacP::Zero();  // sum w R_s J
-    const T heading = config_.track_turns_about_vertical ? rv.z() : T(0);
+    const Mat3<T> Rz = heading_turn(config_.track_turns_about_vertical ? rv.z() : T(0));
     Vec3<T> Rrsum = Vec3<T>::Zero();  // sum w R_s r
     N.ok = true;
     N.ambient_nav.setZero();
@@ -164,7 +170,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       if (!use[i]) continue;
       Vec3<T> b;
       JacP J;
-      const bool ok = config_.track_turns_about_vertical ? predict(seg[i], pivot, Tc, Cc, heading, b, &J)
+      const bool ok = config_.track_turns_about_vertical ? predict_turned(seg[i], pivot, Tc, Cc, Rz, b, &J)
                                                          : predict(seg[i], pivot, Tc, Cc, b, &J);
       if (!ok) {
         N.ok = false;

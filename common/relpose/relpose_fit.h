@@ -169,10 +169,17 @@ class RelPoseFit {
   // for the derivative tests and the host-side Ceres cross-check).
   bool predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
                const Mat3<T>& C_c, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const;
-  // The same with the track turned by C_track (about the vertical, by
-  // heading_rad) and the attitude by C_c (track_turns_about_vertical).
+  // The same with the track turned about the vertical by heading_rad only
+  // (track_turns_about_vertical) and the attitude by C_c.
   bool predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c, const Mat3<T>& C_c,
-               T heading_rad, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const;
+               T heading_rad, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const {
+    return predict_turned(s, pivot, T_c, C_c, heading_turn(heading_rad), b_uT, J);
+  }
+  // Rz(heading_rad), for predict_turned().
+  static Mat3<T> heading_turn(T heading_rad);
+  // ... with Rz given (the fit computes it once per pass, not per sample).
+  bool predict_turned(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c, const Mat3<T>& C_c,
+                      const Mat3<T>& Rz, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const;
 
   const RelPoseFitConfig<T>& config() const { return config_; }
 

@@ -73,55 +73,72 @@ namespace {
 // The magnet correction measures the relative pose of the feet: with it, the
 // estimated left-minus-right vector must be far closer to the truth than the
 // two independent classical tracks give. 20 seeds of straight59, mean over the
-// walk: classical 0.09-0.42 m (median 0.23), patent 0.02-0.29 (0.04), fused
-// 0.007-0.019 (0.012). Per seed, fused is held against classical; patent,
-// which can lose the lock for part of a walk, against an absolute bound.
+// walk: classical 0.09-0.42 m (median 0.23), patent 0.02-0.14 (0.022 with
+// step 4), fused 0.008-0.019 (0.012), chain 0.010-0.018 (0.015). Per seed,
+// fused and chain are held against classical; patent, which can lose the
+// lock for part of a walk, against an absolute bound.
 TEST(MagnetCorrection, RelativePoseOfTheFeetIsHeld) {
-  std::vector<double> classical, patent, fused;
+  const CorrectionMode modes[] = {CorrectionMode::kClassical, CorrectionMode::kPatent, CorrectionMode::kFused,
+                                  CorrectionMode::kChain};
+  std::vector<double> rel[4];
   for (int seed : {5557, 7919}) {
-    for (auto mode : {CorrectionMode::kClassical, CorrectionMode::kPatent, CorrectionMode::kFused}) {
+    for (int k = 0; k < 4; ++k) {
       eval::EvalOptions opt;
-      opt.mode = mode;
+      opt.mode = modes[k];
       const auto m = run("straight59", seed, opt);
       ASSERT_TRUE(m["relative_end_error_m"].is_number());
-      const double e = m["relative_mean_error_m"].get<double>();
-      (mode == CorrectionMode::kClassical ? classical : mode == CorrectionMode::kPatent ? patent : fused).push_back(e);
-      if (mode != CorrectionMode::kClassical) {
+      rel[k].push_back(m["relative_mean_error_m"].get<double>());
+      if (k > 0) {
         EXPECT_GT(m["fits"]["applied"].get<int>(), 20) << seed;
+      }
+      if (modes[k] == CorrectionMode::kChain) {
+        EXPECT_GT(m["fits"]["step4_applied"].get<int>(), 20) << seed;  // the chain fits both steps
       }
     }
   }
-  for (size_t i = 0; i < classical.size(); ++i) {
-    EXPECT_LT(fused[i], 0.5 * classical[i]);
-    EXPECT_LT(fused[i], 0.03);
-    EXPECT_LT(patent[i], 0.15);
+  for (size_t i = 0; i < rel[0].size(); ++i) {
+    EXPECT_LT(rel[2][i], 0.5 * rel[0][i]);
+    EXPECT_LT(rel[2][i], 0.03);
+    EXPECT_LT(rel[3][i], 0.5 * rel[0][i]);
+    EXPECT_LT(rel[3][i], 0.03);
+    EXPECT_LT(rel[1][i], 0.15);
   }
 }
 
 // METHOD.md steps 3-4 as a chain: each swing is fitted against the standing
 // foot, so on ideal sensors (no noise, bias, soft iron or anomalies, where
 // only the magnet's field is in question) the body's end error is the fits'
-// rather than the integration's. Measured on 5 other seeds (with the
-// simulator's heel rise, which costs even ideal sensors height every stride):
-// patent with step 4 0.008-0.019 m against classical 0.296-0.310 m; without
-// step 4 patent stays at 0.287-0.309 m.
+// rather than the integration's. Measured on seeds 8675, 309, 11, 12 (with
+// the simulator's heel rise, which costs even ideal sensors height every
+// stride): patent with step 4 0.015-0.022 m and chain 0.015-0.026 m against
+// classical 0.301-0.314 m; mean height 0.086-0.094 m against 0.286-0.294 m.
+// (With the rigid track model patent's step 4 reached 0.008-0.019 m here,
+// but 0.158 m of height on one of these seeds: on ideal sensors a tilt the
+// fit finds is the track's; on real ones mostly the accelerometer bias's.)
 TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
   for (int seed : {8675, 309}) {
     const std::string out = testing::simulate("straight59", seed, "--ideal --anomaly-uT 0 0");
     rec::Recording r;
     std::string err;
     ASSERT_TRUE(rec::load_recording(out, r, err)) << err;
-    eval::EvalOptions classical, chain;
-    chain.mode = CorrectionMode::kPatent;
-    chain.params = {{"step4", 1.0}};
-    eval::EvalResult rc, rp;
+    eval::EvalOptions classical, patent4, chain;
+    patent4.mode = CorrectionMode::kPatent;
+    patent4.params = {{"step4", 1.0}};
+    chain.mode = CorrectionMode::kChain;
+    eval::EvalResult rc;
     ASSERT_TRUE(eval::evaluate(r, classical, rc, err)) << err;
-    ASSERT_TRUE(eval::evaluate(r, chain, rp, err)) << err;
-    EXPECT_GT(rp.fits.swing_applied, 30u) << seed;
     const double ec = rc.metrics["horizontal_end_error_m"].get<double>();
-    const double ep = rp.metrics["horizontal_end_error_m"].get<double>();
-    EXPECT_LT(ep, 0.5 * ec) << "seed " << seed << ": classical " << ec << " m, steps 3-4 " << ep << " m";
-    EXPECT_LT(ep, 0.02) << seed;
+    const double hc = rc.metrics["vertical_mean_abs_error_m"].get<double>();
+    for (const auto* opt : {&patent4, &chain}) {
+      eval::EvalResult rp;
+      ASSERT_TRUE(eval::evaluate(r, *opt, rp, err)) << err;
+      EXPECT_GT(rp.fits.swing_applied, 30u) << seed;
+      const double ep = rp.metrics["horizontal_end_error_m"].get<double>();
+      const double hp = rp.metrics["vertical_mean_abs_error_m"].get<double>();
+      EXPECT_LT(ep, 0.5 * ec) << "seed " << seed << ": classical " << ec << " m, steps 3-4 " << ep << " m";
+      EXPECT_LT(ep, 0.03) << seed;
+      EXPECT_LT(hp, 0.5 * hc) << "seed " << seed << ": classical " << hc << " m, steps 3-4 " << hp << " m";
+    }
   }
 }
 
