@@ -21,21 +21,7 @@ void SegmentBuffer<T>::push(const RelPoseSample<T>& s) {
 template <typename T>
 bool RelPoseFit<T>::predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
                             const Mat3<T>& C_c, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const {
-  const Vec3<T> p = pivot + C_c * (s.magnet_pos_n_m - pivot) + T_c;
-  const Mat3<T> Q = C_c * s.C_nav_from_magnet;
-  const Vec3<T> u = s.sensor_pos_n_m - p;
-  const FieldSample<T> f = magnet_.evaluate(Q.transpose() * u);
-  if (!f.valid) return false;
-  const Vec3<T> QB = Q * f.field_uT;
-  const Mat3<T> Rst = s.C_nav_from_sensor.transpose();
-  b_uT = Rst * QB;
-  if (J) {
-    const Mat3<T> A = Rst * Q * f.d_field_d_pos * Q.transpose();
-    const Vec3<T> q = s.sensor_pos_n_m - pivot - T_c;
-    J->template block<3, 3>(0, 0) = -A;
-    J->template block<3, 3>(0, 3) = -Rst * skew(QB) + A * skew(q);
-  }
-  return true;
+  return predict_with_track(s, pivot, T_c, C_c, C_c, true, b_uT, J);
 }
 
 template <typename T>
@@ -50,12 +36,19 @@ template <typename T>
 bool RelPoseFit<T>::predict_turned(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
                                    const Mat3<T>& C_c, const Mat3<T>& Rz, Vec3<T>& b_uT,
                                    Eigen::Matrix<T, 3, 6>* J) const {
-  // p = p_0 + Rz(psi) (p_i - p_0) + T_c, Q = C_c R_m. With left increments
-  // on C_c and psi following its z increment:
-  //   db/dth = -R_s' [(Q B) x] + A [u x] + (A [(p - p_0 - T_c) x] e_z) e_z',
-  // A = R_s' Q J Q', u = s - p: the rigid model's A [q x] keeps only its z
-  // column for the track (docs/relpose-fit.md).
-  const Vec3<T> arm = Rz * (s.magnet_pos_n_m - pivot);
+  return predict_with_track(s, pivot, T_c, C_c, Rz, false, b_uT, J);
+}
+
+template <typename T>
+bool RelPoseFit<T>::predict_with_track(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c,
+                                       const Mat3<T>& C_c, const Mat3<T>& C_track, bool rigid, Vec3<T>& b_uT,
+                                       Eigen::Matrix<T, 3, 6>* J) const {
+  // p = p_0 + C_track (p_i - p_0) + T_c, Q = C_c R_m, with C_track = C_c
+  // (rigid) or Rz(psi) (psi following C_c's z increment):
+  //   db/dth = -R_s' [(Q B) x] + A [u x] + A [a x]   (rigid: A [q x], q = u + a)
+  //   db/dth = -R_s' [(Q B) x] + A [u x] + (A [a x] e_z) e_z'
+  // A = R_s' Q J Q', u = s - p, a = C_track (p_i - p_0) (docs/relpose-fit.md).
+  const Vec3<T> arm = C_track * (s.magnet_pos_n_m - pivot);
   const Vec3<T> p = pivot + arm + T_c;
   const Mat3<T> Q = C_c * s.C_nav_from_magnet;
   const Vec3<T> u = s.sensor_pos_n_m - p;
@@ -67,8 +60,12 @@ bool RelPoseFit<T>::predict_turned(const RelPoseSample<T>& s, const Vec3<T>& piv
   if (J) {
     const Mat3<T> A = Rst * Q * f.d_field_d_pos * Q.transpose();
     J->template block<3, 3>(0, 0) = -A;
-    J->template block<3, 3>(0, 3) = -Rst * skew(QB) + A * skew(u);
-    J->col(5) += A * Vec3<T>(arm.y(), -arm.x(), T(0));  // [arm x] e_z
+    if (rigid) {
+      J->template block<3, 3>(0, 3) = -Rst * skew(QB) + A * skew(Vec3<T>(u + arm));
+    } else {
+      J->template block<3, 3>(0, 3) = -Rst * skew(QB) + A * skew(u);
+      J->col(5) += A * Vec3<T>(arm.y(), -arm.x(), T(0));  // [a x] e_z
+    }
   }
   return true;
 }

@@ -184,6 +184,10 @@ class RelPoseFit {
   const RelPoseFitConfig<T>& config() const { return config_; }
 
  private:
+  // Both: the track turned by C_track (C_c when rigid) about p_0, the
+  // attitude by C_c.
+  bool predict_with_track(const RelPoseSample<T>& s, const Vec3<T>& pivot, const Vec3<T>& T_c, const Mat3<T>& C_c,
+                          const Mat3<T>& C_track, bool rigid, Vec3<T>& b_uT, Eigen::Matrix<T, 3, 6>* J) const;
   RelPoseFitConfig<T> config_;
   DipoleField<T> magnet_;
 };

@@ -73,17 +73,17 @@ DipoleField<double> nominal_magnet() {
   return DipoleField<double>(Vector3d(0, 0, cyl.moment_Am2()), Vector3d::Zero());
 }
 
-TEST(RelPoseFit, JacobianMatchesCentralDifferences) {
-  sim::Rng rng(99);
-  const RelPoseFit<double> fit(RelPoseFitConfig<double>(), nominal_magnet());
-  const Swing sw = make_swing(rng, Vector3d(0.01, -0.02, 0.005), Vector3d(0.02, -0.01, 0.03), -0.2, 0.0);
-  const Vector3d pivot = sw.estimated[0].magnet_pos_n_m;
+// Central differences of predict(T0 + dT, exp(dth) C0) against its
+// Jacobian; `predict` takes the heading increment dth_z as its last
+// argument (the track-about-the-vertical model's psi follows it).
+template <typename Predict>
+void expect_jacobian_matches(const Swing& sw, Predict predict) {
   const Vector3d T0(0.003, -0.004, 0.002);
   const Matrix3d C0 = rot(Vector3d(0.01, 0.02, -0.015));
   for (int i = 0; i < sw.estimated.size(); i += 7) {
     Vector3d b;
     Eigen::Matrix<double, 3, 6> J;
-    ASSERT_TRUE(fit.predict(sw.estimated[i], pivot, T0, C0, b, &J));
+    ASSERT_TRUE(predict(sw.estimated[i], T0, C0, 0.0, b, &J));
     Eigen::Matrix<double, 3, 6> Jn;
     const double h = 1e-6;
     for (int j = 0; j < 6; ++j) {
@@ -91,16 +91,27 @@ TEST(RelPoseFit, JacobianMatchesCentralDifferences) {
       dp(j % 3) = h;
       Vector3d bp, bm;
       if (j < 3) {
-        fit.predict(sw.estimated[i], pivot, T0 + dp, C0, bp, nullptr);
-        fit.predict(sw.estimated[i], pivot, T0 - dp, C0, bm, nullptr);
+        predict(sw.estimated[i], T0 + dp, C0, 0.0, bp, nullptr);
+        predict(sw.estimated[i], T0 - dp, C0, 0.0, bm, nullptr);
       } else {
-        fit.predict(sw.estimated[i], pivot, T0, rot(dp) * C0, bp, nullptr);
-        fit.predict(sw.estimated[i], pivot, T0, rot(-dp) * C0, bm, nullptr);
+        predict(sw.estimated[i], T0, rot(dp) * C0, dp.z(), bp, nullptr);
+        predict(sw.estimated[i], T0, rot(-dp) * C0, -dp.z(), bm, nullptr);
       }
       Jn.col(j) = (bp - bm) / (2 * h);
     }
     EXPECT_LT((J - Jn).norm() / std::max(1.0, Jn.norm()), 1e-6) << "sample " << i;
   }
+}
+
+TEST(RelPoseFit, JacobianMatchesCentralDifferences) {
+  sim::Rng rng(99);
+  const RelPoseFit<double> fit(RelPoseFitConfig<double>(), nominal_magnet());
+  const Swing sw = make_swing(rng, Vector3d(0.01, -0.02, 0.005), Vector3d(0.02, -0.01, 0.03), -0.2, 0.0);
+  const Vector3d pivot = sw.estimated[0].magnet_pos_n_m;
+  expect_jacobian_matches(sw, [&](const RelPoseSample<double>& s, const Vector3d& T, const Matrix3d& C, double,
+                                  Vector3d& b, Eigen::Matrix<double, 3, 6>* J) {
+    return fit.predict(s, pivot, T, C, b, J);
+  });
 }
 
 // The same for the track turned about the vertical only: the heading psi
@@ -110,30 +121,11 @@ TEST(RelPoseFit, TrackYawJacobianMatchesCentralDifferences) {
   const RelPoseFit<double> fit(RelPoseFitConfig<double>(), nominal_magnet());
   const Swing sw = make_swing(rng, Vector3d(0.01, -0.02, 0.005), Vector3d(0.02, -0.01, 0.03), -0.2, 0.0);
   const Vector3d pivot = sw.estimated[0].magnet_pos_n_m;
-  const Vector3d T0(0.003, -0.004, 0.002);
-  const Matrix3d C0 = rot(Vector3d(0.01, 0.02, -0.015));
   const double psi0 = -0.015;
-  for (int i = 0; i < sw.estimated.size(); i += 7) {
-    Vector3d b;
-    Eigen::Matrix<double, 3, 6> J;
-    ASSERT_TRUE(fit.predict(sw.estimated[i], pivot, T0, C0, psi0, b, &J));
-    Eigen::Matrix<double, 3, 6> Jn;
-    const double h = 1e-6;
-    for (int j = 0; j < 6; ++j) {
-      Vector3d dp = Vector3d::Zero();
-      dp(j % 3) = h;
-      Vector3d bp, bm;
-      if (j < 3) {
-        fit.predict(sw.estimated[i], pivot, T0 + dp, C0, psi0, bp, nullptr);
-        fit.predict(sw.estimated[i], pivot, T0 - dp, C0, psi0, bm, nullptr);
-      } else {
-        fit.predict(sw.estimated[i], pivot, T0, rot(dp) * C0, psi0 + dp.z(), bp, nullptr);
-        fit.predict(sw.estimated[i], pivot, T0, rot(-dp) * C0, psi0 - dp.z(), bm, nullptr);
-      }
-      Jn.col(j) = (bp - bm) / (2 * h);
-    }
-    EXPECT_LT((J - Jn).norm() / std::max(1.0, Jn.norm()), 1e-6) << "sample " << i;
-  }
+  expect_jacobian_matches(sw, [&](const RelPoseSample<double>& s, const Vector3d& T, const Matrix3d& C, double dpsi,
+                                  Vector3d& b, Eigen::Matrix<double, 3, 6>* J) {
+    return fit.predict(s, pivot, T, C, psi0 + dpsi, b, J);
+  });
 }
 
 void recovers_known_error(bool rigid) {
