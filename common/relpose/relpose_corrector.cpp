@@ -126,8 +126,10 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
       // Reset, the moved foot's heading is now as uncertain as the other's:
       // the first fit takes the donning guess (initial_yaw_sigma_rad) on the
       // moved foot alone, later ones are split about evenly as both gyros
-      // drift alike. The fit's own yaw sigma is left out: its 8 % model-error
-      // allowance makes it ~14 mrad where the fits scatter by 1-2.
+      // drift alike. The fit's own yaw variance is left out: with it (its
+      // covariance says ~14 mrad, from the 8 % model-error allowance) the
+      // moved foot kept a share near 1 and the pair followed the standing
+      // foot again (body 0.557 m on 10 seeds, against 0.315 without).
       if (var_o < var_m) {
         P_moved.row(k).setZero();
         P_moved.col(k).setZero();

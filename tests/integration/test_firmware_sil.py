@@ -91,6 +91,18 @@ def main():
             check(d <= TOL_LSB, f"final position 0x{i:x} within {TOL_LSB} mm ({xy[0]} mm, {xy[1]} mm; differs by {d} mm)")
             check(55000 < xy[0] < 63000 or 55000 < abs(complex(*xy)) < 63000, "and about 59 m from the start", xy)
 
+        # The chain mode (both steps' fits, the shared heading) on the same walk.
+        chain = os.path.join(tmp, "chain.bin")
+        subprocess.run([os.path.join(REL, "tools", "magstride-sil-pack"), csv, "-o", chain, "--mode", "chain"],
+                       check=True, stderr=subprocess.DEVNULL)
+        r = qemu(ELF, "chain.bin", "m7_chain.log", cwd=tmp)
+        p = subprocess.run([os.path.join(REL, "firmware", "magstride-fw-posix"), "--input", chain, "--output",
+                            os.path.join(tmp, "posix_chain.log")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+        ca, cb = frames(os.path.join(tmp, "m7_chain.log")), frames(os.path.join(tmp, "posix_chain.log"))
+        check(r.returncode == 0 and p.returncode == 0 and len(ca) > 2000 and ca == cb,
+              "chain mode: QEMU and posix frames bit-identical", (r.returncode, p.returncode, len(ca), len(cb)))
+
         r = qemu(ELF, "walk.bin", "fault.log", "fault", cwd=tmp)
         check(r.returncode == 3 and "FAULT BusFault" in r.stdout, "a fault ends the run with status 3 and a report",
               (r.returncode, r.stdout))
