@@ -42,7 +42,11 @@ const Walk& walk() {
     std::printf("fault injection walk: straight59 seed %d\n", seed);
     const std::string csv = testing::simulate("straight59", seed);
     const std::string bin = csv + ".bin";
-    const std::string cmd = std::string(MAGSTRIDE_SILPACK_EXE) + " " + csv + " -o " + bin + " 2>/dev/null";
+    // MAGSTRIDE_FAULT_MODE=chain|patent|fused|classical: the stream's
+    // correction mode (default the packer's, fused).
+    const char* mode = std::getenv("MAGSTRIDE_FAULT_MODE");
+    const std::string cmd = std::string(MAGSTRIDE_SILPACK_EXE) + " " + csv + " -o " + bin +
+                            (mode ? std::string(" --mode ") + mode : std::string()) + " 2>/dev/null";
     EXPECT_EQ(std::system(cmd.c_str()), 0);
     std::ifstream f(bin, std::ios::binary);
     const std::vector<uint8_t> d((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
