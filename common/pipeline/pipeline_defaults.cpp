@@ -64,6 +64,9 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   b.magnetometer_pos_right_body_m = a.magnetometer_pos_right_body_m.template cast<T>();
   b.magnet_moment_Am2 = T(a.magnet_moment_Am2);
   b.initial_offset_m = a.initial_offset_m.template cast<T>();
+  b.initial_relative_yaw_rad = T(a.initial_relative_yaw_rad);
+  b.initial_pos_sigma_m = T(a.initial_pos_sigma_m);
+  b.initial_yaw_sigma_rad = T(a.initial_yaw_sigma_rad);
   b.apply_delay_samples = a.apply_delay_samples;
   b.fit.variant = a.fit.variant;
   b.fit.track_turns_about_vertical = a.fit.track_turns_about_vertical;

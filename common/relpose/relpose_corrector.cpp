@@ -20,7 +20,8 @@ void RelPoseCorrector<T>::merge_frames(FootNavigator<T>& left, const FootNavigat
   const T nL = std::sqrt(CL(0, 0) * CL(0, 0) + CL(1, 0) * CL(1, 0));
   // Rotate the left frame so its heading equals the right's (parallel feet),
   // then place it at the donning offset.
-  const Quat<T> dq = yaw_quat_between<T>(CL(0, 0) / nL, CL(1, 0) / nL, CR(0, 0) / nR, CR(1, 0) / nR);
+  const Quat<T> dq = quat_from_rotvec(Vec3<T>(T(0), T(0), config_.initial_relative_yaw_rad)) *
+                     yaw_quat_between<T>(CL(0, 0) / nL, CL(1, 0) / nL, CR(0, 0) / nR, CR(1, 0) / nR);
   const Quat<T> qyaw = yaw_quat_between<T>(T(1), T(0), CR(0, 0) / nR, CR(1, 0) / nR);
   L.q_nav_from_body = (dq * L.q_nav_from_body).normalized();
   L.vel_n_mps = dq * L.vel_n_mps;

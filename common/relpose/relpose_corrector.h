@@ -59,6 +59,8 @@ struct RelPoseConfig {
   Vec3<T> initial_offset_m = Vec3<T>(T(0), T(0.2), T(0));  // left IMU in the right heading frame
   T initial_pos_sigma_m = T(0.10);  // the donning pose is a guess to a shoe width
   T initial_yaw_sigma_rad = T(0.06);
+  // The left foot's heading minus the right's at donning (0: parallel).
+  T initial_relative_yaw_rad = T(0);
   T gate_chi2 = T(22.46);  // 6 dof, p = 0.999
   // Corrections larger than the feet can drift apart in one step are not
   // believed, whatever the fit's covariance says (both modes).

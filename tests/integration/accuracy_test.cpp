@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include <random>
+
 #include <gtest/gtest.h>
 
 #include "host/recording/recording.h"
@@ -140,6 +142,37 @@ TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
       EXPECT_LT(hp, 0.5 * hc) << "seed " << seed << ": classical " << hc << " m, steps 3-4 " << hp << " m";
     }
   }
+}
+
+// The like-for-like start (`--set donning_from_truth=1`): classical is
+// scored with each foot's own truth heading, so the corrected modes may take
+// the feet's relative pose at the start from the truth instead of the
+// donning guess. The first fit then finds only what the first swing did
+// (measured on seeds 1-4: 3-14 mrad of yaw, against 14-40 mrad from the
+// guess, the IMUs' mounting in the boots); without truth it is refused.
+TEST(MagnetCorrection, DonningFromTruthStartsTheFeetInTheirTruePose) {
+  const int seed = 1 + static_cast<int>(std::random_device()() % 10000);
+  const std::string out = testing::simulate("straight59", seed);
+  rec::Recording r;
+  std::string err;
+  ASSERT_TRUE(rec::load_recording(out, r, err)) << err;
+  eval::EvalOptions opt;
+  opt.mode = CorrectionMode::kChain;
+  opt.params = {{"donning_from_truth", 1.0}};
+  eval::EvalResult res;
+  ASSERT_TRUE(eval::evaluate(r, opt, res, err)) << err;
+  double first_yaw = -1;
+  for (const auto& f : res.fit_log)
+    if (f.kind == 0 && f.applied) {
+      first_yaw = std::fabs(f.rot_c_rad.z());
+      break;
+    }
+  EXPECT_GE(first_yaw, 0.0) << "seed " << seed;
+  EXPECT_LT(first_yaw, 0.03) << "seed " << seed;
+  EXPECT_LT(res.metrics["relative_mean_error_m"].get<double>(), 0.03) << "seed " << seed;
+  r.feet[0].has_truth_att = false;
+  EXPECT_FALSE(eval::evaluate(r, opt, res, err));
+  EXPECT_NE(err.find("donning_from_truth"), std::string::npos) << err;
 }
 
 // A magnetometer reading is up to one IMU period older than the row it comes

@@ -55,7 +55,10 @@ error against its truth columns.
                       0 the corrected foot alone), patent_step4_yaw (1: patent's
                       step 4 also turns the foot), share_heading (1: patent's
                       fits turn both feet, each by its share of the heading
-                      error, not the corrected foot alone); SI units
+                      error, not the corrected foot alone), track_yaw (0: the
+                      fit's rigid track model), donning_from_truth (1: the
+                      feet's relative start pose from the truth, as classical
+                      is scored, not the donning guess); SI units
   -h, --help          this text
 )";
 

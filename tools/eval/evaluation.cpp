@@ -260,7 +260,7 @@ const std::vector<std::string>& param_names() {
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
       "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "fit_variant",
       "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks",
-      "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw"};
+      "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "donning_from_truth"};
   return names;
 }
 
@@ -305,6 +305,8 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         cfg.relpose.patent_step4_yaw = value != 0.0;
       } else if (name == "track_yaw") {
         cfg.relpose.fit.track_turns_about_vertical = value != 0.0;
+      } else if (name == "donning_from_truth") {
+        // Applied in evaluate(): it needs the recording's truth.
       } else if (name == "share_heading") {
         cfg.relpose.patent_share_heading = value != 0.0;
       } else if (name == "both_feet") {
@@ -431,6 +433,27 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
     if (!rec.has_sidecar || !relpose_geometry_from_sidecar(rec.sidecar, cfg.relpose, error)) {
       if (error.empty()) error = rec.path + ": no sidecar with the magnet geometry";
       return false;
+    }
+    bool donning_from_truth = false;
+    for (const auto& kv : opt.params) donning_from_truth = donning_from_truth || (kv.first == "donning_from_truth" && kv.second != 0.0);
+    if (donning_from_truth) {
+      // The feet's relative pose at the start (both stand still) from the
+      // truth, as classical navigation is scored with each foot's own truth
+      // heading: the like-for-like comparison. On the device nothing gives
+      // it; the donning guess (side by side, parallel) is the default.
+      const auto& L = rec.feet[0];
+      const auto& R = rec.feet[1];
+      if (!L.has_truth_att || !R.has_truth_att) {
+        error = rec.path + ": donning_from_truth needs both feet's truth poses";
+        return false;
+      }
+      const double hR = heading_of_body_x(R.gt_q_world_from_body[0]);
+      const double hL = heading_of_body_x(L.gt_q_world_from_body[0]);
+      cfg.relpose.initial_offset_m =
+          Eigen::AngleAxisd(-hR, Vector3d::UnitZ()).toRotationMatrix() * (L.gt_pos_m[0] - R.gt_pos_m[0]);
+      cfg.relpose.initial_relative_yaw_rad = std::remainder(hL - hR, 2.0 * M_PI);
+      cfg.relpose.initial_pos_sigma_m = 0.005;
+      cfg.relpose.initial_yaw_sigma_rad = 0.005;
     }
   }
   if (opt.use_double) {
