@@ -147,9 +147,10 @@ TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
 // The like-for-like start (`--set donning_from_truth=1`): classical is
 // scored with each foot's own truth heading, so the corrected modes may take
 // the feet's relative pose at the start from the truth instead of the
-// donning guess. The first fit then finds only what the first swing did
-// (measured on seeds 1-4: 3-14 mrad of yaw, against 14-40 mrad from the
-// guess, the IMUs' mounting in the boots); without truth it is refused.
+// donning guess. The first fit then finds only what the first swing and its
+// own error did (measured on seeds 1-4: 3-14 mrad of yaw, against 14-40
+// mrad from the guess, the IMUs' mounting in the boots); without truth it is
+// refused. (straight59, 20 seeds: chain body 0.228 m, classical 0.375.)
 TEST(MagnetCorrection, DonningFromTruthStartsTheFeetInTheirTruePose) {
   const int seed = 1 + static_cast<int>(std::random_device()() % 10000);
   const std::string out = testing::simulate("straight59", seed);

@@ -452,8 +452,13 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
       cfg.relpose.initial_offset_m =
           Eigen::AngleAxisd(-hR, Vector3d::UnitZ()).toRotationMatrix() * (L.gt_pos_m[0] - R.gt_pos_m[0]);
       cfg.relpose.initial_relative_yaw_rad = std::remainder(hL - hR, 2.0 * M_PI);
-      cfg.relpose.initial_pos_sigma_m = 0.005;
-      cfg.relpose.initial_yaw_sigma_rad = 0.005;
+      // As certain as the right foot's own start (its filter's initial
+      // sigmas): the fits' yaw is then shared evenly from the first on. With
+      // 5 mm / 5 mrad the first fit's yaw went to the magnet foot alone and
+      // its error stayed in the pair's heading (chain body 0.249 m against
+      // 0.228 m with these).
+      cfg.relpose.initial_pos_sigma_m = cfg.foot[1].noise.init_pos_sigma_m;
+      cfg.relpose.initial_yaw_sigma_rad = cfg.foot[1].noise.init_yaw_sigma_rad;
     }
   }
   if (opt.use_double) {
