@@ -126,8 +126,10 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
       O.q_nav_from_body = (qb * O.q_nav_from_body).normalized();
       // Reset, the moved foot's heading is now as uncertain as the other's:
       // the first fit takes the donning guess (initial_yaw_sigma_rad) on the
-      // moved foot alone, later ones are split about evenly as both gyros
-      // drift alike. The fit's own yaw variance is left out: with it (its
+      // moved foot alone, later ones are split by how far each filter's yaw
+      // variance grew since (the foot that just swung takes more; a
+      // constant-rate split measured worse, docs/relpose-fit.md). The
+      // fit's own yaw variance is left out: with it (its
       // covariance says ~14 mrad, from the 8 % model-error allowance) the
       // moved foot kept a share near 1 and the pair followed the standing
       // foot again (body 0.557 m on 10 seeds, against 0.315 without).
