@@ -86,7 +86,7 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
   FootNavigator<T>& other = step4 ? left : right;
   const Vec3<T>& q_moved = step4 ? lever_right_m_ : lever_left_m_;
   const Vec3<T>& q_other = step4 ? lever_left_m_ : lever_right_m_;
-  using F0 = ErrorStateFilter<T>;
+  using F = ErrorStateFilter<T>;
   if (config_.mode == CorrectionMode::kPatent || config_.mode == CorrectionMode::kChain) {
     // Steps 3-4 as written reset the foot's rotation by all of C_c. Measured:
     // applying C_c's tilt made the walk diverge (the fit's tilt, a few degrees
@@ -96,11 +96,12 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
     // attitude only that heading part of C_c (docs/relpose-fit.md).
     NavState<T>& S = moved.mutable_state();
     const Vec3<T> yaw_only(T(0), T(0), step4 ? (config_.patent_step4_yaw ? -r.rot_c_rad.z() : T(0)) : r.rot_c_rad.z());
-    const Mat3<T> Cz = quat_from_rotvec(yaw_only).toRotationMatrix();
+    const Quat<T> qz = quat_from_rotvec(yaw_only);
+    const Mat3<T> Cz = qz.toRotationMatrix();
     const Vec3<T> lever = q_moved - r.pivot_n_m;
     S.pos_n_m += foot_move(lever, r.T_c_m, Cz, step4);
     S.vel_n_mps = Cz * S.vel_n_mps;
-    S.q_nav_from_body = (quat_from_rotvec(yaw_only) * S.q_nav_from_body).normalized();
+    S.q_nav_from_body = (qz * S.q_nav_from_body).normalized();
     const bool share = config_.patent_share_heading || config_.mode == CorrectionMode::kChain;
     if (share && yaw_only.z() != T(0)) {
       // The fit fixed the feet's relative heading; which foot's gyro was
@@ -111,7 +112,7 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
       // kept. Measured (straight59, 20 seeds, with step 4): body 0.477 ->
       // 0.294 m; the lone standing foot's heading drift had become the
       // pair's (docs/relpose-fit.md, "Sharing the heading").
-      const int k = F0::kAtt + 2;
+      const int k = F::kAtt + 2;
       auto& P_moved = moved.mutable_filter().covariance();
       const T var_m = P_moved(k, k);
       const T var_o = other.mutable_filter().covariance()(k, k);
@@ -145,7 +146,6 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
   }
   // Fused: the implied error of the moved foot's pose now, with the fit's
   // covariance mapped through its Jacobian.
-  using F = ErrorStateFilter<T>;
   Eigen::Matrix<T, 6, 1> z;
   Eigen::Matrix<T, 6, 6> G;
   pose_measurement(r, q_moved, step4, z, G);

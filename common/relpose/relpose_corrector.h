@@ -171,18 +171,19 @@ class RelPoseCorrector {
   void merge_frames(FootNavigator<T>& left, const FootNavigator<T>& right);
   void apply(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind, const RelPoseFitResult<T>& r,
              bool searched);
-  // The pose error of a foot at q implied by the fit (moved by G, or by G^-1
-  // when inverse), and its Jacobian with respect to [T_c; rot].
   // How a foot at lever (from the pivot p_0) moves when turned by A: under G
   // (A = C_c, then + T_c) or under G^-1 (- T_c, then A = C_c').
   static Vec3<T> foot_move(const Vec3<T>& lever, const Vec3<T>& T_c, const Mat3<T>& A, bool inverse);
+  // The pose error of a foot at q implied by the fit (moved by G, or by G^-1
+  // when inverse), and its Jacobian with respect to [T_c; rot].
   static void pose_measurement(const RelPoseFitResult<T>& r, const Vec3<T>& q, bool inverse,
                                Eigen::Matrix<T, 6, 1>& z, Eigen::Matrix<T, 6, 6>& G);
   // How far along the travel the search reaches.
   T search_reach_m() const { return T(config_.search_steps) * config_.search_step_m; }
   void finish(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind, const RelPoseFitResult<T>& r,
               bool searched, RelPoseFitResult<T>* result);
-  // The magnet's correction as a move of the foot at lever_pos_m_ (either kind).
+  // The fit's correction as a move of the corrected foot (at lever_left_m_ or
+  // lever_right_m_ by kind).
   Vec3<T> correction_move(SegmentKind kind, const RelPoseFitResult<T>& r) const;
   RelPoseFitResult<T> run_fit(const SegmentBuffer<T>& seg, bool search, int cursor) const;
   int search_pattern_size() const { return 2 * (config_.search_steps + config_.search_cross_steps); }

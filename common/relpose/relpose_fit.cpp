@@ -72,13 +72,10 @@ bool RelPoseFit<T>::predict_with_track(const RelPoseSample<T>& s, const Vec3<T>&
 
 template <typename T>
 RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T>& T_init, int iterations) const {
-  // Unknowns: T_c (0-2), rotation (3-5); step 4's nuisance (e, o) is 6 too.
-  constexpr int kP = 6;
-  using MatP = Eigen::Matrix<T, kP, kP>;
-  using VecP = Eigen::Matrix<T, kP, 1>;
-  using JacP = Eigen::Matrix<T, 3, kP>;
+  // Unknowns [T_c; rotation]; step 4's nuisance (e, o) is 6 too.
   using Mat6 = Eigen::Matrix<T, 6, 6>;
   using Vec6 = Eigen::Matrix<T, 6, 1>;
+  using Jac = Eigen::Matrix<T, 3, 6>;
   RelPoseFitResult<T> out;
   out.kind = seg.kind();
   const int n = seg.size();
@@ -120,8 +117,8 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
 
   // One pass: centred normal equations, weighted cost, ambient estimate.
   struct Normal {
-    MatP H;
-    VecP g;
+    Mat6 H;
+    Vec6 g;
     T cost;
     T data_cost;          // cost without the prior and the ridge (the rms)
     Vec3<T> ambient;      // c (still sensor) or o (moving sensor), sensor axes
@@ -151,13 +148,13 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     // step is judged by is exact).
     const Vec3<T> rv = rotvec_from_quat(Quat<T>(Cc).normalized());
     Normal N;
-    MatP JtJ = MatP::Zero();
-    VecP Jtr = VecP::Zero();
-    JacP Jsum = JacP::Zero();
+    Mat6 JtJ = Mat6::Zero();
+    Vec6 Jtr = Vec6::Zero();
+    Jac Jsum = Jac::Zero();
     Vec3<T> rsum = Vec3<T>::Zero();
     T wsum = T(0), rr = T(0);
     Mat3<T> Rsum = Mat3<T>::Zero();  // sum w R_s            (moving only)
-    JacP RJsum = JacP::Zero();  // sum w R_s J
+    Jac RJsum = Jac::Zero();  // sum w R_s J
     const Mat3<T> Rz = heading_turn(config_.track_turns_about_vertical ? rv.z() : T(0));
     Vec3<T> Rrsum = Vec3<T>::Zero();  // sum w R_s r
     N.ok = true;
@@ -166,7 +163,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     for (int i = 0; i < n; ++i) {
       if (!use[i]) continue;
       Vec3<T> b;
-      JacP J;
+      Jac J;
       const bool ok = config_.track_turns_about_vertical ? predict_turned(seg[i], pivot, Tc, Cc, Rz, b, &J)
                                                          : predict(seg[i], pivot, Tc, Cc, b, &J);
       if (!ok) {
@@ -184,7 +181,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
           N.ok = false;
           return N;
         }
-        const Eigen::Matrix<T, 1, kP> row = (r / e).transpose() * J;
+        const Eigen::Matrix<T, 1, 6> row = (r / e).transpose() * J;
         J.setZero();
         J.row(0) = row;
         r = Vec3<T>(e, T(0), T(0));
@@ -220,9 +217,9 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       M.template block<3, 3>(0, 3) = Rsum;
       M.template block<3, 3>(3, 0) = Rsum.transpose();
       M.template block<3, 3>(3, 3) = Mat3<T>::Identity() * wsum;
-      Eigen::Matrix<T, 6, kP> K;
-      K.template block<3, kP>(0, 0) = RJsum;
-      K.template block<3, kP>(3, 0) = Jsum;
+      Mat6 K;
+      K.template block<3, 6>(0, 0) = RJsum;
+      K.template block<3, 6>(3, 0) = Jsum;
       Vec6 a_s;
       a_s.template head<3>() = Rrsum;
       a_s.template tail<3>() = rsum;
@@ -233,8 +230,8 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
         N.ok = false;
         return N;
       }
-      Eigen::Matrix<T, 6, kP> MiK;  // column by column: no blocked solve (heap fallback)
-      for (int j = 0; j < kP; ++j) MiK.col(j) = m_llt.solve(Vec6(K.col(j)));
+      Mat6 MiK;  // column by column: no blocked solve (heap fallback)
+      for (int j = 0; j < 6; ++j) MiK.col(j) = m_llt.solve(Vec6(K.col(j)));
       const Vec6 dbeta = m_llt.solve(a);
       const Vec6 beta = beta0 + dbeta;
       N.H = inv_var * (JtJ - K.transpose().lazyProduct(MiK));
@@ -249,7 +246,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       add_prior(N, rv);
       return N;
     }
-    const JacP Jm = Jsum / wsum;
+    const Jac Jm = Jsum / wsum;
     const Vec3<T> rm = rsum / wsum;
     N.H = inv_var * (JtJ - wsum * Jm.transpose().lazyProduct(Jm));
     N.g = inv_var * (Jtr - wsum * Jm.transpose().lazyProduct(rm));
@@ -283,14 +280,14 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   const int max_it = iterations < config_.iterations ? iterations : config_.iterations;
   for (int it = 0; it < max_it; ++it) {
     out.iterations = it + 1;
-    MatP A = N.H;
-    for (int j = 0; j < kP; ++j) A(j, j) += lambda * N.H(j, j);
-    const Eigen::LLT<MatP> llt(A);
+    Mat6 A = N.H;
+    for (int j = 0; j < 6; ++j) A(j, j) += lambda * N.H(j, j);
+    const Eigen::LLT<Mat6> llt(A);
     if (llt.info() != Eigen::Success) {
       out.status = FitStatus::kIllConditioned;
       return out;
     }
-    const VecP dx = llt.solve(N.g);
+    const Vec6 dx = llt.solve(N.g);
     const Vec3<T> T_try = T_c + dx.template segment<3>(0);
     const Mat3<T> C_try = quat_from_rotvec(Vec3<T>(dx.template segment<3>(3))).toRotationMatrix() * C_c;
     const Normal Nt = accumulate(T_try, C_try);
@@ -326,14 +323,14 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   const T dof = config_.variant == FitVariant::kGeomagneticResidual ? T(1) : T(3);
   const T rms_norm = std::sqrt(std::fmax(T(0), N.data_cost) / (dof * wsum));
   out.rms_uT = rms_norm * config_.noise_uT;
-  const Eigen::LLT<MatP> llt(N.H);
+  const Eigen::LLT<Mat6> llt(N.H);
   if (llt.info() != Eigen::Success) {
     out.status = FitStatus::kIllConditioned;
     return out;
   }
   // Column by column: a matrix right side takes Eigen's blocked triangular
   // solve, whose heap fallback the target forbids.
-  for (int j = 0; j < 6; ++j) out.covariance.col(j) = llt.solve(VecP::Unit(j));
+  for (int j = 0; j < 6; ++j) out.covariance.col(j) = llt.solve(Vec6::Unit(j));
   const T pos_sigma = std::sqrt(out.covariance.template block<3, 3>(0, 0).diagonal().maxCoeff());
   if (!(pos_sigma <= config_.max_pos_sigma_m)) {
     out.status = FitStatus::kIllConditioned;
