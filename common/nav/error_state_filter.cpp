@@ -132,6 +132,11 @@ T ErrorStateFilter<T>::update_zero_velocity(NavState<T>& state) {
 }
 
 template <typename T>
+T ErrorStateFilter<T>::update_velocity(NavState<T>& state, const Vec3<T>& expected_vel_n_mps) {
+  return update_block(state, kVel, expected_vel_n_mps - state.vel_n_mps, noise_.zupt_sigma_mps);
+}
+
+template <typename T>
 T ErrorStateFilter<T>::update_zero_rate(NavState<T>& state, const Vec3<T>& body_rate_radps) {
   // body_rate = w_meas - bg_est - earth; true rate 0 = body_rate - dbg.
   return update_block(state, kGyroBias, body_rate_radps, noise_.zaru_sigma_radps);

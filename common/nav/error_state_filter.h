@@ -89,6 +89,14 @@ class ErrorStateFilter {
   // Returns the innovation's normalised squared norm (for diagnostics).
   T update_zero_velocity(NavState<T>& state);
 
+  // The same when the still foot turns about a ground contact (heel or
+  // forefoot rocker): the sensor's true velocity is the rate times the lever,
+  // `expected_vel_n_mps`. H is taken as the plain ZUPT's: the attitude and
+  // gyro-bias terms of the exact Jacobian ([u x] phi and C [r x] dbg, with
+  // u the expected velocity, at most a few cm/s while the foot is called
+  // still) are second order against the velocity error itself.
+  T update_velocity(NavState<T>& state, const Vec3<T>& expected_vel_n_mps);
+
   // Zero-angular-rate update: the still foot's true body rate is zero, so the
   // corrected gyro reading observes the gyro bias.
   T update_zero_rate(NavState<T>& state, const Vec3<T>& body_rate_radps);

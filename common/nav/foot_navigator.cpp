@@ -198,12 +198,23 @@ FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) 
   const Vec3<T> f_n = strapdown_.propagate(state_, prev_, sample, dt_s);
   filter_.predict(f_n, state_.q_nav_from_body, dt_s);
   if (out.in_stance) {
-    filter_.update_zero_velocity(state_);
+    if (config_.forefoot_lever_b_m.isZero()) {
+      filter_.update_zero_velocity(state_);
+    } else {
+      const Vec3<T> w_b = strapdown_.body_rate(state_, sample.gyro_b_radps);
+      stance_flat_ = stance_flat_ || w_b.squaredNorm() < config_.rocker_flat_rate_radps * config_.rocker_flat_rate_radps;
+      if (stance_flat_) {
+        filter_.update_velocity(state_, state_.q_nav_from_body * config_.forefoot_lever_b_m.cross(w_b));
+      } else {
+        filter_.update_zero_velocity(state_);
+      }
+    }
     ++counters_.zupts;
     if (config_.zero_rate_update) {
       filter_.update_zero_rate(state_, strapdown_.body_rate(state_, sample.gyro_b_radps));
     }
   }
+  if (!out.in_stance) stance_flat_ = false;
   prev_ = sample;
   out.state = state_;
   out.aligned = true;

@@ -51,6 +51,23 @@ struct FootNavConfig {
   // many samples (5 ms at 400 Hz, W=5). A trailing window has no lag but
   // applies ZUPTs to the first, slow samples of heel-off.
   bool detector_centered = true;
+  // Rocker ZUPT. A foot the detector calls still is not always still: in
+  // terminal stance the heel rises while the foot still bears weight, the
+  // foot turning about the forefoot (Perry's forefoot rocker), slowly enough
+  // to pass the detector. The sensor then moves at rate x lever; a plain ZUPT
+  // loses that rise every stride and the track sinks and shortens. With the
+  // lever set (from the sensor to the forefoot's ground contact, body axes,
+  // m: the boot's geometry), a stance sample's expected velocity is
+  // `C (L x w)` instead of zero once the stance has reached foot-flat (the
+  // body rate first below rocker_flat_rate_radps); before that the foot
+  // comes down about the heel (the heel rocker), where the forefoot lever
+  // is wrong, and the plain ZUPT is kept. Measured: the forefoot lever over
+  // the whole stance made the real OpenShoe loops' 3-D closure worse (0.67 ->
+  // 1.1 m), from foot-flat on better (0.33 m); a heel lever before foot-flat
+  // did not help them either (docs/navigation.md). Zero (the default) is
+  // the plain ZUPT: a recording whose boot geometry is not known keeps it.
+  Vec3<T> forefoot_lever_b_m = Vec3<T>::Zero();
+  T rocker_flat_rate_radps = T(0.1);
 };
 
 template <typename T>
@@ -132,6 +149,7 @@ class FootNavigator {
   bool aligned_ = false;
   bool gyro_bias_from_alignment_ = false;
   bool gap_pending_ = false;
+  bool stance_flat_ = false;  // this stance has reached foot-flat (rocker ZUPT)
   int64_t gap_after_us_ = 0;
   Vec3<T> gap_shift_m_ = Vec3<T>::Zero();
   T gap_dyaw_rad_ = T(0);

@@ -55,6 +55,8 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
     b.align_gyro_sd_max_radps = T(a.align_gyro_sd_max_radps);
     b.zero_rate_update = a.zero_rate_update;
     b.detector_centered = a.detector_centered;
+    b.forefoot_lever_b_m = a.forefoot_lever_b_m.template cast<T>();
+    b.rocker_flat_rate_radps = T(a.rocker_flat_rate_radps);
   }
   const auto& a = cfg_d.relpose;
   auto& b = cfg.relpose;

@@ -2,6 +2,7 @@
 // over seeded Monte Carlo runs within chi-square bounds), conservative ZUPT,
 // and a covariance that stays symmetric positive definite in float over an
 // hour of walking.
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Eigenvalues>
@@ -265,6 +266,65 @@ TEST(FootNavigator, AlignmentTakesTheGyroBiasOnlyFromATrulyStillWindow) {
     EXPECT_FALSE(rocking.gyro_bias_from_alignment());
     EXPECT_EQ(rocking.state().gyro_bias_b_radps, Vector3d::Zero());
   }
+}
+
+}  // namespace
+}  // namespace magstride
+
+namespace magstride {
+namespace {
+
+// The rocker ZUPT: a foot the detector calls still while its heel rises about
+// the forefoot (terminal stance). Exact IMU readings of a 0.1 rad heel rise
+// over 1 s (peak rate 0.15 rad/s, well inside any still threshold) about a
+// pivot 0.14 m ahead of and 0.07 m below the sensor: the sensor rises 13.6
+// mm and moves 7.7 mm forward. With the lever the track follows it; the plain
+// ZUPT holds the sensor where it was.
+Vector3d heel_rise_end_position(const Vector3d& lever_b_m) {
+  FootNavConfig<double> cfg;
+  cfg.strapdown.gravity_mps2 = 9.81;
+  cfg.detector.gravity_mps2 = 9.81;
+  cfg.strapdown.earth_rate_n_radps.setZero();
+  cfg.forefoot_lever_b_m = lever_b_m;
+  FootNavigator<double> nav(cfg);
+  const Vector3d pivot_to_imu_b(-0.14, 0.0, 0.07);
+  const double rate = 400.0, t_still = 1.2, t_rise = 1.0, theta_max = 0.1;
+  for (int k = 0; k < int((t_still + t_rise + 0.3) * rate); ++k) {
+    const double t = k / rate;
+    const double u = std::clamp((t - t_still) / t_rise, 0.0, 1.0);
+    const bool rising = u > 0.0 && u < 1.0;
+    const double th = theta_max * (3 * u * u - 2 * u * u * u);
+    const double th1 = rising ? theta_max * (6 * u - 6 * u * u) / t_rise : 0.0;
+    const double th2 = rising ? theta_max * (6 - 12 * u) / (t_rise * t_rise) : 0.0;
+    const double c = std::cos(th), s = std::sin(th);
+    Eigen::Matrix3d R, R1, R2;  // R_y(th) and its first two derivatives in th
+    R << c, 0, s, 0, 1, 0, -s, 0, c;
+    R1 << -s, 0, c, 0, 0, 0, -c, 0, -s;
+    R2 << -c, 0, -s, 0, 0, 0, s, 0, -c;
+    const Vector3d a_n = (th2 * R1 + th1 * th1 * R2) * pivot_to_imu_b;
+    ImuSample<double> smp;
+    smp.time_us = int64_t(k) * 2500;
+    smp.accel_b_mps2 = R.transpose() * (a_n + Vector3d(0, 0, 9.81));
+    smp.gyro_b_radps = Vector3d(0, th1, 0);
+    nav.step(smp, true);
+  }
+  EXPECT_TRUE(nav.aligned());
+  return nav.state().pos_n_m;
+}
+
+TEST(FootNavigator, RockerZuptFollowsAHeelRiseThatThePlainZuptLoses) {
+  const double th = 0.1;
+  const Vector3d truth = (Eigen::AngleAxisd(th, Vector3d::UnitY()).toRotationMatrix() - Eigen::Matrix3d::Identity()) *
+                         Vector3d(-0.14, 0.0, 0.07);
+  ASSERT_NEAR(truth.z(), 0.0136, 1e-4);
+  const Vector3d rocker = heel_rise_end_position(Vector3d(0.14, 0.0, -0.07));
+  const Vector3d plain = heel_rise_end_position(Vector3d::Zero());
+  EXPECT_LT((rocker - truth).norm(), 1e-4) << rocker.transpose() << " vs " << truth.transpose();
+  EXPECT_GT((plain - truth).norm(), 8e-3) << plain.transpose();
+  // A lever with the wrong sign moves the track the wrong way: the test
+  // would catch a flipped cross product.
+  const Vector3d flipped = heel_rise_end_position(Vector3d(-0.14, 0.0, 0.07));
+  EXPECT_GT((flipped - truth).norm(), 1.5e-2) << flipped.transpose();
 }
 
 }  // namespace

@@ -58,7 +58,13 @@ error against its truth columns.
                       error, not the corrected foot alone), track_yaw (0: the
                       fit's rigid track model), donning_from_truth (1: the
                       feet's relative start pose from the truth, as classical
-                      is scored, not the donning guess); SI units
+                      is scored, not the donning guess),
+                      forefoot_lever_x/y/z (the rocker ZUPT's lever from the
+                      IMU to the forefoot, body axes; default: the sidecar's
+                      boot.forefoot_in_imu_body_m, then the sensor's .nav),
+                      rocker (0: the plain ZUPT whatever the lever),
+                      rocker_flat_rate (rad/s: the stance's foot-flat rate
+                      from which the lever applies); SI units
   -h, --help          this text
 )";
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <stdexcept>
 
 #include "common/nav/earth.h"
 #include "common/pipeline/pipeline_defaults.h"
@@ -250,6 +251,10 @@ double* param_slot(FootNavConfig<double>& f, const std::string& name) {
   if (name == "align_gyro_sd_max") return &f.align_gyro_sd_max_radps;
   if (name == "adapt_margin") return &f.detector.adapt_margin;
   if (name == "adapt_max") return &f.detector.adapt_max_threshold;
+  if (name == "forefoot_lever_x") return &f.forefoot_lever_b_m.x();
+  if (name == "forefoot_lever_y") return &f.forefoot_lever_b_m.y();
+  if (name == "forefoot_lever_z") return &f.forefoot_lever_b_m.z();
+  if (name == "rocker_flat_rate") return &f.rocker_flat_rate_radps;
   return nullptr;
 }
 }  // namespace
@@ -260,7 +265,8 @@ const std::vector<std::string>& param_names() {
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
       "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "fit_variant",
       "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks",
-      "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "donning_from_truth"};
+      "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "donning_from_truth",
+      "forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z", "rocker", "rocker_flat_rate"};
   return names;
 }
 
@@ -281,6 +287,7 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
       case DetectorKind::kAmvd: f.detector.threshold = 0.05; break;   // (m/s^2)^2
     }
     if (opt.threshold > 0) f.detector.threshold = opt.threshold;
+    bool rocker = true;  // the forefoot lever from the sidecar, a .nav or --set
     for (const auto& [name, value] : opt.params) {
       if (name == "min_stance_s") {
         f.stance.min_stance_us = int64_t(std::llround(value * 1e6));
@@ -315,10 +322,13 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         cfg.relpose.sensor_swing_fits = value != 0.0;
       } else if (name == "fit_variant") {
         cfg.relpose.fit.variant = value != 0.0 ? FitVariant::kGeomagneticResidual : FitVariant::kFieldMatching;
+      } else if (name == "rocker") {
+        rocker = value != 0.0;
       } else if (double* slot = param_slot(f, name)) {
         *slot = value;
       }
     }
+    if (!rocker) f.forefoot_lever_b_m.setZero();
   }
   cfg.relpose.mode = opt.mode;
   return cfg;
@@ -337,6 +347,25 @@ bool relpose_geometry_from_sidecar(const nlohmann::json& sc, RelPoseConfig<doubl
   } catch (const nlohmann::json::exception& e) {
     error = std::string("sidecar lacks the magnet geometry (magnet.position_in_imu_body_m, axis_in_imu_body, "
                         "moment_Am2, magnetometer.position_in_imu_body_m): ") + e.what();
+    return false;
+  }
+  return true;
+}
+
+bool boot_params_from_sidecar(const nlohmann::json& sc, std::vector<std::pair<std::string, double>>& params,
+                              std::string& error) {
+  if (!sc.contains("boot")) return true;
+  try {
+    const auto& v = sc.at("boot").at("forefoot_in_imu_body_m");
+    if (!v.is_array() || v.size() != 3) throw std::runtime_error("not three numbers");
+    const char* keys[3] = {"forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z"};
+    for (int i = 0; i < 3; ++i) {
+      const double x = v[static_cast<size_t>(i)].get<double>();
+      if (!std::isfinite(x) || std::fabs(x) > 0.5) throw std::runtime_error("beyond 0.5 m or not finite");
+      params.emplace_back(keys[i], x);
+    }
+  } catch (const std::exception& e) {
+    error = std::string("sidecar boot.forefoot_in_imu_body_m: ") + e.what();
     return false;
   }
   return true;
@@ -401,17 +430,25 @@ bool find_sensor_params(const std::string& dir, const std::string& model, std::s
 bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& out, std::string& error) {
   out = EvalResult();
   // Per-sensor parameter set first, the caller's overrides after it.
+  // The boot's geometry from the sidecar before both (the rocker ZUPT's
+  // forefoot lever: the boot's design value, not the walk's truth).
   EvalOptions opt = opt_in;
   std::string sensor_params_path;
+  std::vector<std::pair<std::string, double>> sp;
+  if (rec.has_sidecar && !boot_params_from_sidecar(rec.sidecar, sp, error)) {
+    error = rec.path + ": " + error;
+    return false;
+  }
   if (rec.has_sidecar && rec.sidecar.contains("sensor") && rec.sidecar["sensor"].is_object() &&
       rec.sidecar["sensor"].contains("model") && rec.sidecar["sensor"]["model"].is_string()) {
-    std::vector<std::pair<std::string, double>> sp;
+    std::vector<std::pair<std::string, double>> np;
     if (!find_sensor_params(opt.sensor_params_dir, rec.sidecar["sensor"]["model"].get<std::string>(),
-                            sensor_params_path, sp, error))
+                            sensor_params_path, np, error))
       return false;
-    sp.insert(sp.end(), opt.params.begin(), opt.params.end());
-    opt.params = sp;
+    sp.insert(sp.end(), np.begin(), np.end());
   }
+  sp.insert(sp.end(), opt.params.begin(), opt.params.end());
+  opt.params = sp;
   if (!opt.zv_labels.empty() && opt.zv_labels.size() != rec.rows) {
     error = rec.path + ": " + std::to_string(opt.zv_labels.size()) + " zero-velocity labels for " +
             std::to_string(rec.rows) + " rows";

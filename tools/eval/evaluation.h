@@ -49,6 +49,11 @@ const std::vector<std::string>& param_names();
 PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz);
 // The magnet geometry (lever arms, axis, moment) from a simulator sidecar;
 // false with `error` when the sidecar lacks it.
+// The boot's geometry, where the sidecar has it (`boot.forefoot_in_imu_body_m`,
+// the rocker ZUPT's lever), as forefoot_lever_x/y/z parameters appended to
+// `params`. False with `error` for a malformed entry; nothing for none.
+bool boot_params_from_sidecar(const nlohmann::json& sidecar, std::vector<std::pair<std::string, double>>& params,
+                              std::string& error);
 bool relpose_geometry_from_sidecar(const nlohmann::json& sidecar, RelPoseConfig<double>& cfg,
                                    std::string& error);
 

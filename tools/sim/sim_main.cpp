@@ -1,4 +1,5 @@
 // magstride-sim: two-foot gait and sensor simulator with ground truth.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -150,6 +151,16 @@ int main(int argc, char** argv) {
   const Eigen::Vector3d earth_rate_n = EarthModel::earth_rate_n_radps(lat);
 
   GaitParams gait;
+  // The wearer's boot size (both boots alike): it places the forefoot the
+  // heel rises about. The estimator knows only the boot design's nominal
+  // figure (written to the sidecar below), so its rocker lever is off by the
+  // draw. 1.5 cm at 1 sigma spans about EU sizes 40 to 46 at 2 sigma. Its
+  // own fork: the draw leaves every other stream of a seed as it was.
+  const double foot_length_nominal_m = gait.foot_length_m;
+  {
+    Rng boot_rng = master.fork(9);
+    gait.foot_length_m = std::clamp(foot_length_nominal_m + boot_rng.normal(0.015), 0.22, 0.30);
+  }
   GaitPlan plan(scenario, gait, heading_deg * M_PI / 180.0, gait_rng);
 
   // Lever arms (foot frame: x forward from the heel, y left, z up).
@@ -307,6 +318,11 @@ int main(int argc, char** argv) {
                                  {"accel_saturated_samples", accel[f].saturated_samples()},
                                  {"gyro_saturated_samples", gyro[f].saturated_samples()}};
   }
+  // The boot as designed: from the IMU to the forefoot's ground contact at
+  // the nominal size, in the foot frame (the IMU's own mounting tilt unknown).
+  js["boot"] = {{"forefoot_in_imu_body_m", vec(Eigen::Vector3d(foot_length_nominal_m, 0.0, 0.0) - r_imu_foot)},
+                {"nominal_foot_length_m", foot_length_nominal_m},
+                {"truth_foot_length_m", gait.foot_length_m}};
   js["magnetometer"] = {{"part", mag_spec.part}, {"datasheet", mag_spec.datasheet},
                         {"foot", "right"}, {"odr_hz", 1.0 / magnetometer.period_s()},
                         {"position_in_imu_body_m", vec(r_mag_from_imu_body)},
