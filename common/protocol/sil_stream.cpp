@@ -23,7 +23,7 @@ bool finite3(const float* v) { return std::isfinite(v[0]) && std::isfinite(v[1])
 
 bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h) {
   if (p == nullptr || n < SilHeader::kBytes) return false;
-  if (std::memcmp(p, "MSSS", 4) != 0 || get_u16(p + 4) != 1 || get_u16(p + 6) != SilHeader::kBytes) return false;
+  if (std::memcmp(p, "MSSS", 4) != 0 || get_u16(p + 4) != 2 || get_u16(p + 6) != SilHeader::kBytes) return false;
   SilHeader t;
   t.rate_hz = get_f32(p + 8);
   t.latitude_rad = get_f32(p + 12);
@@ -37,10 +37,11 @@ bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h) {
   }
   t.magnet_moment_Am2 = get_f32(p + 56);
   t.records = get_u32(p + 60);
+  for (int i = 0; i < 3; ++i) t.forefoot_lever_b_m[i] = get_f32(p + 64 + 4 * i);
   if (!(t.rate_hz > 10.f && t.rate_hz < 10000.f) || !std::isfinite(t.latitude_rad) || t.mode > 3 ||
       (t.feet_present & ~3u) != 0 || t.feet_present == 0 || !finite3(t.magnet_pos_left_body_m) ||
       !finite3(t.magnet_axis_left_body) || !finite3(t.magnetometer_pos_right_body_m) ||
-      !std::isfinite(t.magnet_moment_Am2)) {
+      !std::isfinite(t.magnet_moment_Am2) || !finite3(t.forefoot_lever_b_m)) {
     return false;
   }
   h = t;
@@ -50,7 +51,7 @@ bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h) {
 void encode_sil_header(const SilHeader& h, uint8_t out[SilHeader::kBytes]) {
   std::memset(out, 0, SilHeader::kBytes);
   std::memcpy(out, "MSSS", 4);
-  put_u16(out + 4, 1);
+  put_u16(out + 4, 2);
   put_u16(out + 6, SilHeader::kBytes);
   put_f32(out + 8, h.rate_hz);
   put_f32(out + 12, h.latitude_rad);
@@ -64,6 +65,7 @@ void encode_sil_header(const SilHeader& h, uint8_t out[SilHeader::kBytes]) {
   }
   put_f32(out + 56, h.magnet_moment_Am2);
   put_u32(out + 60, h.records);
+  for (int i = 0; i < 3; ++i) put_f32(out + 64 + 4 * i, h.forefoot_lever_b_m[i]);
 }
 
 bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in) {
@@ -121,6 +123,9 @@ PipelineConfig<float> sil_pipeline_config(const SilHeader& h) {
       Eigen::Vector3d(double(h.magnetometer_pos_right_body_m[0]), double(h.magnetometer_pos_right_body_m[1]),
                       double(h.magnetometer_pos_right_body_m[2]));
   c.relpose.magnet_moment_Am2 = double(h.magnet_moment_Am2);
+  const Eigen::Vector3d lever(double(h.forefoot_lever_b_m[0]), double(h.forefoot_lever_b_m[1]),
+                              double(h.forefoot_lever_b_m[2]));
+  for (auto& foot : c.foot) foot.forefoot_lever_b_m = lever;
   return cast_config<float>(c);
 }
 

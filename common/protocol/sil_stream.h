@@ -3,8 +3,8 @@
 // see bit-identical inputs. Written on the host from a recording
 // (magstride-sil-pack); little-endian, decoded byte by byte.
 //
-// Header (64 bytes):
-//   0  4  magic "MSSS"         4  u16 version (1)      6  u16 header bytes (64)
+// Header (80 bytes):
+//   0  4  magic "MSSS"         4  u16 version (2)      6  u16 header bytes (80)
 //   8  f32 rate_hz            12  f32 latitude_rad
 //   16 u8 correction mode (CorrectionMode)  17 u8 feet present (bit0 left, bit1 right)
 //   18 u16 fit delay [samples]
@@ -12,6 +12,10 @@
 //   32 3 x f32 magnet axis in the left IMU body (unit)
 //   44 3 x f32 magnetometer position in the right IMU body [m]
 //   56 f32 magnet moment [A m^2]      60 u32 record count
+//   64 3 x f32 forefoot lever in each IMU body [m] (the rocker ZUPT's: the
+//      boot's geometry; zero: the plain ZUPT)    76 4 zero
+// Version 1 (64 bytes, before the lever) is refused: its streams are made on
+// the fly from recordings by magstride-sil-pack, none is kept.
 // Record (72 bytes):
 //   0  i64 time_us
 //   8  6 x f32 left accel [m/s^2], gyro [rad/s];  32  6 x f32 right
@@ -29,7 +33,7 @@
 namespace magstride {
 
 struct SilHeader {
-  static constexpr size_t kBytes = 64;
+  static constexpr size_t kBytes = 80;
   static constexpr size_t kRecordBytes = 72;
   float rate_hz = 400.f, latitude_rad = 0.f;
   uint8_t mode = 0, feet_present = 3;
@@ -39,6 +43,7 @@ struct SilHeader {
   float magnetometer_pos_right_body_m[3] = {0, 0, 0};
   float magnet_moment_Am2 = 0.f;
   uint32_t records = 0;
+  float forefoot_lever_b_m[3] = {0, 0, 0};
 };
 
 // False for a wrong magic/version/size or non-finite values.
@@ -50,7 +55,7 @@ bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in);
 void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kRecordBytes]);
 
 // The pipeline configuration a stream asks for: the shared defaults, the
-// stream's rate, latitude, mode, magnet geometry and fit delay.
+// stream's rate, latitude, mode, magnet geometry, fit delay and boot lever.
 PipelineConfig<float> sil_pipeline_config(const SilHeader& h);
 
 }  // namespace magstride

@@ -1,6 +1,8 @@
 // Recording CSV: strict reading with line numbers, atomic writing, and the
 // quirks of the shared development data counted, never dropped.
 #include <cstdio>
+#include <cstring>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -163,6 +165,68 @@ TEST(SilStream, RecordCarriesTheMagnetometerAge) {
   encode_sil_record(in, rec_bytes);
   ASSERT_TRUE(decode_sil_record(rec_bytes, out));
   EXPECT_EQ(out.mag_age_us, 0);
+}
+
+// The boot's geometry in a sidecar becomes the rocker ZUPT's lever; a
+// malformed entry is an error that names it, never a silent plain ZUPT.
+TEST(EvalSidecar, BootGeometryGivesTheForefootLever) {
+  std::vector<std::pair<std::string, double>> p;
+  std::string err;
+  ASSERT_TRUE(eval::boot_params_from_sidecar(nlohmann::json::parse(R"({"sensor": {}})"), p, err));
+  EXPECT_TRUE(p.empty());
+  ASSERT_TRUE(eval::boot_params_from_sidecar(
+      nlohmann::json::parse(R"({"boot": {"forefoot_in_imu_body_m": [0.14, 0, -0.07]}})"), p, err))
+      << err;
+  ASSERT_EQ(p.size(), 3u);
+  EXPECT_EQ(p[0].first, "forefoot_lever_x");
+  EXPECT_EQ(p[0].second, 0.14);
+  EXPECT_EQ(p[2].first, "forefoot_lever_z");
+  EXPECT_EQ(p[2].second, -0.07);
+  for (const char* bad : {R"({"boot": {}})", R"({"boot": {"forefoot_in_imu_body_m": [0.1, 0]}})",
+                          R"({"boot": {"forefoot_in_imu_body_m": [0.1, 0, "x"]}})",
+                          R"({"boot": {"forefoot_in_imu_body_m": [2.0, 0, 0]}})"}) {
+    p.clear();
+    err.clear();
+    EXPECT_FALSE(eval::boot_params_from_sidecar(nlohmann::json::parse(bad), p, err)) << bad;
+    EXPECT_NE(err.find("boot.forefoot_in_imu_body_m"), std::string::npos) << err;
+  }
+}
+
+// The header carries the boot's forefoot lever (bytes 64-75, version 2), so
+// that the firmware runs the rocker ZUPT as magstride-eval does.
+TEST(SilStream, HeaderCarriesTheForefootLever) {
+  SilHeader h;
+  h.rate_hz = 400.f;
+  h.mode = 3;
+  h.records = 77;
+  h.forefoot_lever_b_m[0] = 0.14f;
+  h.forefoot_lever_b_m[2] = -0.07f;
+  uint8_t b[SilHeader::kBytes];
+  encode_sil_header(h, b);
+  EXPECT_EQ(b[4] | (b[5] << 8), 2);
+  EXPECT_EQ(b[6] | (b[7] << 8), 80);
+  float x;
+  std::memcpy(&x, b + 64, 4);  // little-endian host (x86-64, Cortex-M)
+  EXPECT_EQ(x, 0.14f);
+  std::memcpy(&x, b + 72, 4);
+  EXPECT_EQ(x, -0.07f);
+  SilHeader o;
+  ASSERT_TRUE(decode_sil_header(b, sizeof b, o));
+  EXPECT_EQ(o.forefoot_lever_b_m[0], 0.14f);
+  EXPECT_EQ(o.forefoot_lever_b_m[1], 0.f);
+  EXPECT_EQ(o.forefoot_lever_b_m[2], -0.07f);
+  EXPECT_EQ(o.records, 77u);
+  const PipelineConfig<float> cfg = sil_pipeline_config(o);
+  for (const auto& foot : cfg.foot) EXPECT_EQ(foot.forefoot_lever_b_m, Vec3<float>(0.14f, 0.f, -0.07f));
+  EXPECT_FALSE(decode_sil_header(b, 64, o));  // a version-1-sized buffer
+  uint8_t v1[SilHeader::kBytes];
+  std::memcpy(v1, b, sizeof b);
+  v1[4] = 1;
+  EXPECT_FALSE(decode_sil_header(v1, sizeof v1, o));
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(v1, b, sizeof b);
+  std::memcpy(v1 + 68, &nan, 4);
+  EXPECT_FALSE(decode_sil_header(v1, sizeof v1, o));
 }
 
 TEST(Recording, MagnetometerInstantGivesTheReadingsAge) {

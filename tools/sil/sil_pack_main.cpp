@@ -93,6 +93,12 @@ int main(int argc, char** argv) {
     }
     h.magnet_moment_Am2 = static_cast<float>(g.magnet_moment_Am2);
   }
+  if (r.has_sidecar) {
+    // The boot's lever for the rocker ZUPT, as magstride-eval takes it.
+    std::vector<std::pair<std::string, double>> boot;
+    if (!eval::boot_params_from_sidecar(r.sidecar, boot, err)) die(in_path + ": " + err, 1);
+    for (const auto& kv : boot) h.forefoot_lever_b_m[kv.first.back() - 'x'] = static_cast<float>(kv.second);
+  }
   std::vector<uint8_t> body;
   size_t skipped = 0;
   const int64_t t0 = r.time_us.empty() ? 0 : r.time_us.front();
