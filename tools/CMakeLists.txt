@@ -32,6 +32,7 @@ target_compile_options(magstride-eval PRIVATE -Wall -Wextra -Werror)
 add_executable(magstride-sil-pack sil/sil_pack_main.cpp)
 target_link_libraries(magstride-sil-pack PRIVATE magstride_eval)
 target_compile_options(magstride-sil-pack PRIVATE -Wall -Wextra -Werror)
+target_compile_definitions(magstride-sil-pack PRIVATE MAGSTRIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 find_package(benchmark REQUIRED)
 add_executable(magstride-bench-nav benchmarks/bench_nav.cpp)

@@ -20,8 +20,10 @@ namespace {
 const char* kUsage = R"(usage: magstride-sil-pack RECORDING.csv -o STREAM.bin [options]
 
 Packs a recording into the firmware's SIL stream: header (rate, latitude,
-correction mode, magnet geometry from the sidecar), then one 72-byte record
-per sample with both IMUs and the magnetometer.
+correction mode, magnet geometry from the sidecar, the rocker ZUPT's forefoot
+lever as magstride-eval takes it: the sidecar's boot, then the sensor's .nav in
+tools/params/nav), then one 72-byte record per sample with both IMUs and the
+magnetometer.
 
   -o, --output FILE   output stream (written atomically)
   --mode M            classical | patent | fused | chain (default fused; needs the
@@ -94,10 +96,23 @@ int main(int argc, char** argv) {
     h.magnet_moment_Am2 = static_cast<float>(g.magnet_moment_Am2);
   }
   if (r.has_sidecar) {
-    // The boot's lever for the rocker ZUPT, as magstride-eval takes it.
-    std::vector<std::pair<std::string, double>> boot;
-    if (!eval::boot_params_from_sidecar(r.sidecar, boot, err)) die(in_path + ": " + err, 1);
-    for (const auto& kv : boot) h.forefoot_lever_b_m[kv.first.back() - 'x'] = static_cast<float>(kv.second);
+    // The boot's lever for the rocker ZUPT, as magstride-eval takes it: the
+    // sidecar's boot, then the sensor's parameter set (a later one wins).
+    std::vector<std::pair<std::string, double>> lever;
+    if (!eval::boot_params_from_sidecar(r.sidecar, lever, err)) die(in_path + ": " + err, 1);
+    const auto& sc = r.sidecar;
+    if (sc.contains("sensor") && sc["sensor"].is_object() && sc["sensor"].contains("model") &&
+        sc["sensor"]["model"].is_string()) {
+      std::string nav_path;
+      std::vector<std::pair<std::string, double>> nav;
+      if (!eval::find_sensor_params(std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav",
+                                    sc["sensor"]["model"].get<std::string>(), nav_path, nav, err))
+        die(err, 1);
+      lever.insert(lever.end(), nav.begin(), nav.end());
+    }
+    for (const auto& kv : lever)
+      if (kv.first.rfind("forefoot_lever_", 0) == 0 && kv.first.size() == 16)
+        h.forefoot_lever_b_m[kv.first.back() - 'x'] = static_cast<float>(kv.second);
   }
   std::vector<uint8_t> body;
   size_t skipped = 0;
