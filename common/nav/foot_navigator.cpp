@@ -198,18 +198,17 @@ FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) 
   const Vec3<T> f_n = strapdown_.propagate(state_, prev_, sample, dt_s);
   filter_.predict(f_n, state_.q_nav_from_body, dt_s);
   if (out.in_stance) {
-    if (config_.forefoot_lever_b_m.isZero()) {
-      filter_.update_zero_velocity(state_);
+    const bool rocker = !config_.forefoot_lever_b_m.isZero();
+    const Vec3<T> w_b = rocker ? strapdown_.body_rate(state_, sample.gyro_b_radps) : Vec3<T>::Zero();
+    const T flat = config_.rocker_flat_rate_radps;
+    stance_flat_ = rocker && (stance_flat_ || w_b.squaredNorm() < flat * flat);
+    if (stance_flat_) {
+      filter_.update_velocity(state_, state_.q_nav_from_body * config_.forefoot_lever_b_m.cross(w_b));
     } else {
-      const Vec3<T> w_b = strapdown_.body_rate(state_, sample.gyro_b_radps);
-      stance_flat_ = stance_flat_ || w_b.squaredNorm() < config_.rocker_flat_rate_radps * config_.rocker_flat_rate_radps;
-      if (stance_flat_) {
-        filter_.update_velocity(state_, state_.q_nav_from_body * config_.forefoot_lever_b_m.cross(w_b));
-      } else {
-        filter_.update_zero_velocity(state_);
-      }
+      filter_.update_zero_velocity(state_);
     }
     ++counters_.zupts;
+    // After the velocity update: the rate with the gyro bias it left.
     if (config_.zero_rate_update) {
       filter_.update_zero_rate(state_, strapdown_.body_rate(state_, sample.gyro_b_radps));
     }

@@ -63,7 +63,7 @@ struct FootNavConfig {
   // comes down about the heel (the heel rocker), where the forefoot lever
   // is wrong, and the plain ZUPT is kept. Measured: the forefoot lever over
   // the whole stance made the real OpenShoe loops' 3-D closure worse (0.67 ->
-  // 1.1 m), from foot-flat on better (0.33 m); a heel lever before foot-flat
+  // 1.1 m), from foot-flat on better (0.34 m); a heel lever before foot-flat
   // did not help them either (docs/navigation.md). Zero (the default) is
   // the plain ZUPT: a recording whose boot geometry is not known keeps it.
   Vec3<T> forefoot_lever_b_m = Vec3<T>::Zero();
