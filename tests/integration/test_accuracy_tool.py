@@ -35,6 +35,8 @@ def main():
     check(all("feet" in r_ and set(r_["feet"]) == {"left", "right"} for r_ in out["runs"]), "feet per run")
     check(out["runs"][0]["loop_closure_error_m"] is None, "straight line: loop closure is null")
     check(out["summary"]["horizontal_end_error_m"]["median"] < 0.5, "straight59 median end error < 0.5 m")
+    check(all(x["forefoot_lever_b_m"] == [0.14, 0.0, -0.07] for x in out["runs"]),
+          "simulated walks: the rocker ZUPT with the boot's nominal lever from the sidecar")
 
     data = os.path.join(ROOT, "..", "shared", "data", "xio")
     if os.path.isdir(data):
@@ -59,6 +61,8 @@ def main():
         check(out["summary"]["source_armse_m"]["median"] < 0.10, "Vicon median ARMSE < 0.10 m")
         check(max(armse) < 0.6, f"no Vicon trial worse than 0.6 m (worst {max(armse):.3f})")
         check(all(x["sensor_params"] is None for x in out["runs"]), "GX5-25: default parameters")
+        check(all(x["forefoot_lever_b_m"] == [0.0, 0.0, 0.0] for x in out["runs"]),
+              "GX5-25: no boot geometry known, the plain ZUPT")
     if os.path.isdir(os.path.join(shared, "openshoe")):
         r = run("--json", os.path.join(shared, "openshoe"))
         out = json.loads(r.stdout)
@@ -66,6 +70,11 @@ def main():
               "OpenShoe GX2: its own parameter set")
         check(out["summary"]["loop_closure_error_pct"]["median"] < 0.3,
               "OpenShoe loop closure median < 0.3 %")
+        check(all(x["forefoot_lever_b_m"] == [0.026, -0.149, 0.006] for x in out["runs"]),
+              "OpenShoe GX2: the rocker lever of its parameter set")
+        closure3d = sorted(x["loop_closure_3d_error_m"] for x in out["runs"])
+        check(closure3d[len(closure3d) // 2] < 0.45,
+              f"OpenShoe 3-D loop closure median < 0.45 m with the rocker (plain ZUPT: 0.674; {closure3d[len(closure3d) // 2]:.3f})")
 
     r = run("nosuchthing")
     check(r.returncode != 0 and "neither a recording" in r.stderr, "unknown target: clear error")

@@ -371,6 +371,24 @@ bool boot_params_from_sidecar(const nlohmann::json& sc, std::vector<std::pair<st
   return true;
 }
 
+bool recording_params(const rec::Recording& rec, const std::string& nav_dir,
+                      std::vector<std::pair<std::string, double>>& params, std::string& nav_path, std::string& error) {
+  nav_path.clear();
+  if (!rec.has_sidecar) return true;
+  const auto& sc = rec.sidecar;
+  if (!boot_params_from_sidecar(sc, params, error)) {
+    error = rec.path + ": " + error;
+    return false;
+  }
+  if (sc.contains("sensor") && sc["sensor"].is_object() && sc["sensor"].contains("model") &&
+      sc["sensor"]["model"].is_string()) {
+    std::vector<std::pair<std::string, double>> np;
+    if (!find_sensor_params(nav_dir, sc["sensor"]["model"].get<std::string>(), nav_path, np, error)) return false;
+    params.insert(params.end(), np.begin(), np.end());
+  }
+  return true;
+}
+
 bool read_zv_labels(const std::string& path, const std::string& column, std::vector<uint8_t>& out,
                     std::string& error) {
   rec::CsvTable t;
@@ -435,18 +453,7 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
   EvalOptions opt = opt_in;
   std::string sensor_params_path;
   std::vector<std::pair<std::string, double>> sp;
-  if (rec.has_sidecar && !boot_params_from_sidecar(rec.sidecar, sp, error)) {
-    error = rec.path + ": " + error;
-    return false;
-  }
-  if (rec.has_sidecar && rec.sidecar.contains("sensor") && rec.sidecar["sensor"].is_object() &&
-      rec.sidecar["sensor"].contains("model") && rec.sidecar["sensor"]["model"].is_string()) {
-    std::vector<std::pair<std::string, double>> np;
-    if (!find_sensor_params(opt.sensor_params_dir, rec.sidecar["sensor"]["model"].get<std::string>(),
-                            sensor_params_path, np, error))
-      return false;
-    sp.insert(sp.end(), np.begin(), np.end());
-  }
+  if (!recording_params(rec, opt.sensor_params_dir, sp, sensor_params_path, error)) return false;
   sp.insert(sp.end(), opt.params.begin(), opt.params.end());
   opt.params = sp;
   if (!opt.zv_labels.empty() && opt.zv_labels.size() != rec.rows) {
@@ -512,6 +519,11 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
   m["rate_hz"] = out.rate_hz;
   m["precision"] = opt.use_double ? "double" : "float";
   m["sensor_params"] = sensor_params_path.empty() ? json(nullptr) : json(sensor_params_path);
+  {
+    // The rocker ZUPT's lever as run (zero: the plain ZUPT); both feet alike.
+    const Eigen::Vector3d& L = cfg.foot[kRightFoot].forefoot_lever_b_m;
+    m["forefoot_lever_b_m"] = {L.x(), L.y(), L.z()};
+  }
   m["detector"] = opt.detector == DetectorKind::kShoe ? "shoe" : opt.detector == DetectorKind::kAred ? "ared" : "amvd";
   m["mode"] = opt.mode == CorrectionMode::kClassical ? "classical"
               : opt.mode == CorrectionMode::kPatent  ? "patent"

@@ -47,13 +47,18 @@ const std::vector<std::string>& param_names();
 
 // Default configuration for a sample rate (window scaled to ~12 ms).
 PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz);
-// The magnet geometry (lever arms, axis, moment) from a simulator sidecar;
-// false with `error` when the sidecar lacks it.
 // The boot's geometry, where the sidecar has it (`boot.forefoot_in_imu_body_m`,
 // the rocker ZUPT's lever), as forefoot_lever_x/y/z parameters appended to
 // `params`. False with `error` for a malformed entry; nothing for none.
 bool boot_params_from_sidecar(const nlohmann::json& sidecar, std::vector<std::pair<std::string, double>>& params,
                               std::string& error);
+// What a recording brings before any --set: its sidecar's boot geometry,
+// then the parameter set of its sensor (a .nav in `nav_dir` matching the
+// sidecar's sensor.model; `nav_path` names it, empty for none).
+bool recording_params(const rec::Recording& rec, const std::string& nav_dir,
+                      std::vector<std::pair<std::string, double>>& params, std::string& nav_path, std::string& error);
+// The magnet geometry (lever arms, axis, moment) from a simulator sidecar;
+// false with `error` when the sidecar lacks it.
 bool relpose_geometry_from_sidecar(const nlohmann::json& sidecar, RelPoseConfig<double>& cfg,
                                    std::string& error);
 

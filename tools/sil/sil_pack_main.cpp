@@ -95,24 +95,17 @@ int main(int argc, char** argv) {
     }
     h.magnet_moment_Am2 = static_cast<float>(g.magnet_moment_Am2);
   }
-  if (r.has_sidecar) {
+  {
     // The boot's lever for the rocker ZUPT, as magstride-eval takes it: the
     // sidecar's boot, then the sensor's parameter set (a later one wins).
-    std::vector<std::pair<std::string, double>> lever;
-    if (!eval::boot_params_from_sidecar(r.sidecar, lever, err)) die(in_path + ": " + err, 1);
-    const auto& sc = r.sidecar;
-    if (sc.contains("sensor") && sc["sensor"].is_object() && sc["sensor"].contains("model") &&
-        sc["sensor"]["model"].is_string()) {
-      std::string nav_path;
-      std::vector<std::pair<std::string, double>> nav;
-      if (!eval::find_sensor_params(std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav",
-                                    sc["sensor"]["model"].get<std::string>(), nav_path, nav, err))
-        die(err, 1);
-      lever.insert(lever.end(), nav.begin(), nav.end());
-    }
-    for (const auto& kv : lever)
-      if (kv.first.rfind("forefoot_lever_", 0) == 0 && kv.first.size() == 16)
-        h.forefoot_lever_b_m[kv.first.back() - 'x'] = static_cast<float>(kv.second);
+    std::vector<std::pair<std::string, double>> params;
+    std::string nav_path;
+    if (!eval::recording_params(r, std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav", params, nav_path, err))
+      die(err, 1);
+    const char* keys[3] = {"forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z"};
+    for (const auto& kv : params)
+      for (int i = 0; i < 3; ++i)
+        if (kv.first == keys[i]) h.forefoot_lever_b_m[i] = static_cast<float>(kv.second);
   }
   std::vector<uint8_t> body;
   size_t skipped = 0;
