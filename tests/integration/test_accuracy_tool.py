@@ -2,6 +2,7 @@
 """tools/accuracy keeps its JSON interface: runs + summary with the keys CI and
 evaluation rely on, for scenarios and for recordings."""
 import json
+import math
 import os
 import subprocess
 import sys
@@ -35,6 +36,8 @@ def main():
     check(all("feet" in r_ and set(r_["feet"]) == {"left", "right"} for r_ in out["runs"]), "feet per run")
     check(out["runs"][0]["loop_closure_error_m"] is None, "straight line: loop closure is null")
     check(out["summary"]["horizontal_end_error_m"]["median"] < 0.5, "straight59 median end error < 0.5 m")
+    check(all(abs(math.hypot(x["along_track_end_error_m"], x["cross_track_end_error_m"]) - x["horizontal_end_error_m"])
+              < 1e-9 for x in out["runs"]), "along- and cross-track end errors make up the horizontal end error")
     check(all(x["forefoot_lever_b_m"] == [0.14, 0.0, -0.07] for x in out["runs"]),
           "simulated walks: the rocker ZUPT with the boot's nominal lever from the sidecar")
 

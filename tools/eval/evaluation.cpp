@@ -175,6 +175,10 @@ double estimated_distance(const FootTrack& tr) {
 struct ErrorStats {
   double h_end = NAN, h_rmse = NAN, h_mean = NAN, h_max = NAN;
   double v_end = NAN, v_mean_abs = NAN, v_max_abs = NAN, v_rmse = NAN;
+  // The end error along the truth's start-to-end direction and across it
+  // (+ to the left): stride length against heading. Undefined (NaN) where
+  // the truth ends within 1 m of its start (a loop).
+  double along_end = NAN, cross_end = NAN;
 };
 
 ErrorStats error_stats(const std::vector<Vector3d>& est, const std::vector<Vector3d>& truth, size_t from) {
@@ -200,6 +204,12 @@ ErrorStats error_stats(const std::vector<Vector3d>& est, const std::vector<Vecto
   const Vector3d e = est[last] - truth[last];
   s.h_end = e.head<2>().norm();
   s.v_end = e.z();
+  const Eigen::Vector2d travel = (truth[last] - truth[from]).head<2>();
+  if (truth[from].allFinite() && travel.norm() >= 1.0) {
+    const Eigen::Vector2d u = travel.normalized();
+    s.along_end = e.head<2>().dot(u);
+    s.cross_end = u.x() * e.y() - u.y() * e.x();
+  }
   return s;
 }
 
@@ -228,6 +238,8 @@ json stats_json(const ErrorStats& s, double distance) {
   j["vertical_mean_abs_error_m"] = num_or_null(s.v_mean_abs);
   j["vertical_max_abs_error_m"] = num_or_null(s.v_max_abs);
   j["vertical_rmse_m"] = num_or_null(s.v_rmse);
+  j["along_track_end_error_m"] = num_or_null(s.along_end);
+  j["cross_track_end_error_m"] = num_or_null(s.cross_end);
   return j;
 }
 
@@ -669,7 +681,8 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
                                 "vertical_mean_abs_error_m", "vertical_max_abs_error_m",
                                 "vertical_rmse_m", "loop_closure_error_m", "loop_closure_error_pct",
                                 "loop_closure_3d_error_m", "stance_precision", "stance_recall",
-                                "heading_end_error_deg", "source_armse_m"};
+                                "heading_end_error_deg", "source_armse_m", "along_track_end_error_m",
+                                "cross_track_end_error_m"};
   if (present == 1) {
     const json& only = feet.begin().value();
     for (const char* k : kKeys) m[k] = only.contains(k) ? only[k] : json(nullptr);
