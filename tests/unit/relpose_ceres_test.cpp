@@ -142,9 +142,13 @@ void lands_on_ceres_optimum(bool rigid) {
   const uint64_t seed = rng();
   rng.seed(seed);
   std::printf("segments from seed %llu\n", static_cast<unsigned long long>(seed));
-  int compared = 0;
+  // Segments until 30 are compared (the fit rejects 45-70 % of these random
+  // ones itself: weak geometry, outliers), at most 240: with a fixed 60 the
+  // count fell to 13 on one seed in a few hundred (1522448901402216619).
+  int compared = 0, trials = 0;
   double worst_T = 0, worst_rot = 0;
-  for (int trial = 0; trial < 60; ++trial) {
+  for (int trial = 0; trial < 240 && compared < 30; ++trial) {
+    ++trials;
     Eigen::Vector3d T_true, rot_true;
     const SegmentBuffer<double> seg = random_segment(rng, T_true, rot_true, false, rigid);
     const RelPoseFitResult<double> r = fit.fit(seg);
@@ -188,9 +192,9 @@ void lands_on_ceres_optimum(bool rigid) {
     }
     ++compared;
   }
-  std::printf("%s: %d segments compared: worst |fit - Ceres| = %.3f sigma (T_c), %.3f sigma (rotation)\n",
-              rigid ? "rigid" : "track about the vertical", compared, worst_T, worst_rot);
-  EXPECT_GE(compared, 15);  // the rest the fit itself rejects (weak geometry, outliers): not compared
+  std::printf("%s: %d of %d segments compared: worst |fit - Ceres| = %.3f sigma (T_c), %.3f sigma (rotation)\n",
+              rigid ? "rigid" : "track about the vertical", compared, trials, worst_T, worst_rot);
+  EXPECT_GE(compared, 30);  // the rest the fit itself rejects (weak geometry, outliers): not compared
   // Measured over 15 runs of 6 iterations: rigid worst 0.000 sigma (T_c and
   // rotation: since the fit's prior is on C_c's rotation vector, as here);
   // track about the vertical 0.003 (T_c) and 0.029 sigma (rotation), its
