@@ -430,9 +430,10 @@ void RelPoseCorrector<T>::finish(FootNavigator<T>& left, FootNavigator<T>& right
   if (landed) {
     searching_ = false;
     failures_in_row_ = 0;
-  } else if (++failures_in_row_ >= config_.search_after_failures && counters_.applied > 0) {
-    // Lock lost (a stuck sensor, a slip, a gap's restart): after
-    // search_after_failures fits in a row that did not land, search.
+  } else if (++failures_in_row_ >= config_.search_after_failures) {
+    // Lock lost (a stuck sensor, a slip, a gap's restart) or never found (a
+    // donning guess too far off): after search_after_failures fits in a row
+    // that did not land, search.
     searching_ = true;
   }
 }

@@ -85,8 +85,10 @@ struct RelPoseConfig {
   int search_cross_steps = 2;  // the same across the travel (heading error)
   int search_starts_per_segment = 2;
   int search_coarse_iterations = 3;
-  // The same search once this many fits in a row have not landed after the
-  // correction had held (a lost lock, whatever lost it).
+  // The same search once this many fits in a row have not landed (a lost
+  // lock, whatever lost it, or a donning guess the first fits cannot see the
+  // magnet from: seed 179 of the firmware's fused stream never locked when
+  // this waited for a first fit to land).
   int search_after_failures = 3;
   // METHOD.md step 4 (the magnetometer foot corrected at the magnet foot's
   // stance end). Not run while searching: the lock is unknown then. Off by

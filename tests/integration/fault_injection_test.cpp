@@ -84,8 +84,11 @@ using Hook = std::function<void(size_t, SilEmulators&)>;
 
 // The app on the walk through the emulators and drivers, as the ports run it
 // (SilSensorSource); hook(k, emulators) runs before record k reaches them.
-// classical: the correction off, whatever the stream's mode.
-Outcome run(const Hook& hook, bool classical = false) {
+using Tweak = std::function<void(PipelineConfig<float>&)>;
+
+// classical: the correction off, whatever the stream's mode; tweak changes
+// the stream's configuration before the app starts.
+Outcome run(const Hook& hook, bool classical = false, const Tweak& tweak = nullptr) {
   const Walk& w = walk();
   MemoryReader reader(w.records);
   SilSensorSource source(&reader, 2500, nullptr);
@@ -96,6 +99,7 @@ Outcome run(const Hook& hook, bool classical = false) {
   PipelineConfig<float> cfg = sil_pipeline_config(w.header);
   cfg.relpose.fit_in_step = false;
   if (classical) cfg.relpose.mode = CorrectionMode::kClassical;
+  if (tweak) tweak(cfg);
   NavApp app(cfg, AppOptions(), &source);
   EXPECT_EQ(source.init(), 0);
   while (app.cycle()) app.background();
@@ -131,7 +135,13 @@ TEST(FaultInjection, CleanRunThroughTheDriversWalksTheRoute) {
   // Whether the magnet fit keeps its lock on this walk is the correction's
   // business (about 1 walk in 20 loses it: docs/relpose-fit.md); here it is
   // the reference the faulty runs are compared with.
-  std::printf("clean run: %u fits applied\n", b.fits_applied);
+  std::printf("clean run: %u fits applied of %u (by status: %u %u %u %u %u; gated %u, busy %u, late %u, searched %u)\n",
+              b.fits_applied, b.fits.fits, b.fits.by_status[0], b.fits.by_status[1], b.fits.by_status[2],
+              b.fits.by_status[3], b.fits.by_status[4], b.fits.rejected_gate, b.fits.busy, b.fits.late, b.fits.searched);
+  for (int f = 0; f < 2; ++f)
+    std::printf("clean run: foot %d ends at (%.3f, %.3f, %.3f) m, without the correction (%.3f, %.3f, %.3f)\n", f,
+                b.end[f].x(), b.end[f].y(), b.end[f].z(), classical_baseline().end[f].x(),
+                classical_baseline().end[f].y(), classical_baseline().end[f].z());
   for (int f = 0; f < 2; ++f) EXPECT_NEAR(std::hypot(b.end[f].x(), b.end[f].y()), 59.f, 2.f);
 }
 
@@ -175,6 +185,22 @@ TEST(FaultInjection, AStuckSensorIsFlagged) {
       },
       0.25f);  // seeds 100-250: median 4 mm, 90 % within 30 mm, worst 0.16 m
   EXPECT_TRUE(o.flags & kFaultStuckSensor);
+}
+
+TEST(FaultInjection, AWrongDonningGuessIsSearchedFrom) {
+  // The left boot 0.3 m ahead of where the donning guess puts it: the first
+  // fits see no magnet, and the corrector must search as it does after a lost
+  // lock. It did not search before a first fit had landed (seed 179's clean
+  // run, its feet 0.04 rad from parallel, then applied none of 41 fits; now
+  // 37). Whether the search re-acquires is not asserted: on seeds 100-107 it
+  // did on 4 of 8 walks (0.15 m off: 7 of 8). Where the first fits fail the
+  // feet's relative heading error (0.02-0.12 rad at donning in the simulator)
+  // grows the lateral offset with every metre, past the search's +-0.4 m
+  // across the travel; the search has no heading (docs/firmware.md).
+  const Outcome o = run(nullptr, false, [](PipelineConfig<float>& c) { c.relpose.initial_offset_m.x() -= 0.3f; });
+  std::printf("donning 0.3 m off: fits applied %u (clean %u), searched %u\n", o.fits.applied,
+              baseline().fits.applied, o.fits.searched);
+  EXPECT_GT(o.fits.searched, 0u);
 }
 
 TEST(FaultInjection, ASaturatedMagnetometerIsFlaggedAndKeptFromTheFit) {
