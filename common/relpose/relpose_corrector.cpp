@@ -36,6 +36,8 @@ void RelPoseCorrector<T>::merge_frames(FootNavigator<T>& left, const FootNavigat
   P.col(F::kAtt + 2).setZero();
   P(F::kAtt + 2, F::kAtt + 2) = sy * sy;
   merged_ = true;
+  anchor_m_ = L.pos_n_m;
+  anchor_stale_ = false;
   // The donning pose is a guess: the first fits may move the foot further
   // than one step's drift (measured: seed 962 of straight59 lost lock for the
   // whole walk when its first, 12 cm correction met the 10 cm gate).
@@ -266,6 +268,10 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
     }
     return false;
   }
+  if (anchor_stale_) {
+    anchor_m_ = left.state().pos_n_m;
+    anchor_stale_ = false;
+  }
   if (oR.event == StanceEvent::kStanceStart) segment_.clear();
   if (oL.event == StanceEvent::kStanceStart) swing_segment_.clear();
   const bool swing_fits =
@@ -302,7 +308,7 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
         // drift over the delay is small next to the fit's uncertainty).
         lever_left_m_ = pending_left_pos_m_;
         lever_right_m_ = pending_right_pos_m_;
-        finish(left, right, pending_.kind(), pending_result_, pending_search_, result);
+        finish(left, right, pending_.kind(), pending_result_, pending_search_, pending_heading_reach_m_, result);
         ran = true;
       } else {
         ++counters_.late;  // still running: its buffer frees when it is done
@@ -324,6 +330,8 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
     pending_right_pos_m_ = right.state().pos_n_m;
     pending_search_ = still && searching_;
     pending_cursor_ = pending_search_ ? take_search_cursor() : 0;
+    pending_anchor_m_ = anchor_m_;
+    pending_heading_reach_m_ = pending_.size() > 0 ? heading_reach_m(pending_[0].magnet_pos_n_m, anchor_m_) : T(0);
     due_in_ = config_.apply_delay_samples;
     handoff_.store(kQueued, std::memory_order_release);
     if (config_.fit_in_step) run_pending_fit();
@@ -332,24 +340,47 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
   if (!ended) return false;
   const bool still = ended == &segment_;
   const bool search = still && searching_;
-  const RelPoseFitResult<T> r = run_fit(*ended, search, search ? take_search_cursor() : 0);
+  const RelPoseFitResult<T> r = run_fit(*ended, search, search ? take_search_cursor() : 0, anchor_m_);
   const SegmentKind kind = ended->kind();
+  const T reach = ended->size() > 0 ? heading_reach_m((*ended)[0].magnet_pos_n_m, anchor_m_) : T(0);
   ended->clear();
   lever_left_m_ = left.state().pos_n_m;
   lever_right_m_ = right.state().pos_n_m;
-  finish(left, right, kind, r, search, result);
+  finish(left, right, kind, r, search, reach, result);
   return true;
 }
 
 template <typename T>
-RelPoseFitResult<T> RelPoseCorrector<T>::run_fit(const SegmentBuffer<T>& seg, bool search, int cursor) const {
+void RelPoseCorrector<T>::search_entry(int e, int& kind, int& rank, T& sign) const {
+  sign = e % 2 ? T(-1) : T(1);
+  int pair = e / 2;
+  const int ranks[3] = {config_.search_steps, config_.search_cross_steps, config_.search_heading_steps};
+  int top = 0;
+  for (int k = 0; k < 3; ++k) top = ranks[k] > top ? ranks[k] : top;
+  kind = 0;
+  rank = 1;
+  for (int m = 1; m <= top; ++m)
+    for (int k = 0; k < 3; ++k) {
+      if (m > ranks[k]) continue;
+      if (pair-- == 0) {
+        kind = k;
+        rank = m;
+        return;
+      }
+    }
+}
+
+template <typename T>
+RelPoseFitResult<T> RelPoseCorrector<T>::run_fit(const SegmentBuffer<T>& seg, bool search, int cursor,
+                                                 const Vec3<T>& anchor_m) const {
   const RelPoseFitResult<T> first = fit_.fit(seg);
   const int n = seg.size();
   if (!search || first.status == FitStatus::kOk || n < 2) return first;
   // Along the magnet foot's travel during the segment (it swings past the
-  // standing magnetometer foot): where a stride's error lies. Coarse: a few
-  // cheap starts (a start that is right but far may end "not converged");
-  // fine: a full fit from the lowest-rms coarse end.
+  // standing magnetometer foot): where a stride's error lies; across it;
+  // and turned about the anchor (a heading error since the lock). Coarse: a
+  // few cheap starts (a start that is right but far may end "not
+  // converged"); fine: a full fit from the lowest-rms coarse end.
   Vec3<T> dir = seg[n - 1].magnet_pos_n_m - seg[0].magnet_pos_n_m;
   dir.z() = T(0);
   const T len = dir.norm();
@@ -359,27 +390,25 @@ RelPoseFitResult<T> RelPoseCorrector<T>::run_fit(const SegmentBuffer<T>& seg, bo
   if (len > T(0.05) && size > 0) {
     dir *= T(1) / len;
     const Vec3<T> across(-dir.y(), dir.x(), T(0));
+    Vec3<T> lever = anchor_m - seg[0].magnet_pos_n_m;  // from the fit's pivot
+    lever.z() = T(0);
     const int starts = config_.search_starts_per_segment < size ? config_.search_starts_per_segment : size;
-    const int both = config_.search_steps < config_.search_cross_steps ? config_.search_steps : config_.search_cross_steps;
     for (int j = 0; j < starts; ++j) {
-      // Pattern entry e: pairs of opposite signs, nearest first; along and
-      // across interleaved while both have steps left.
-      const int e = (cursor + j) % size;
-      const int pair = e / 2;
-      const T sign = e % 2 ? T(-1) : T(1);
-      Vec3<T> axis;
-      int m;
-      if (pair < 2 * both) {
-        axis = pair % 2 ? across : dir;
-        m = pair / 2 + 1;
+      int kind, rank;
+      T sign;
+      search_entry((cursor + j) % size, kind, rank, sign);
+      Vec3<T> T0;
+      T yaw0 = T(0);
+      if (kind == 2) {
+        // The track turned by yaw0 about the anchor: about the pivot, plus
+        // T_c = (I - Rz) (anchor - pivot).
+        yaw0 = sign * T(rank) * config_.search_heading_step_rad;
+        const T c = std::cos(yaw0), sn = std::sin(yaw0);
+        T0 = lever - Vec3<T>(c * lever.x() - sn * lever.y(), sn * lever.x() + c * lever.y(), T(0));
       } else {
-        const int rest = pair - 2 * both;
-        const bool along_left = config_.search_steps > both;
-        axis = along_left ? dir : across;
-        m = both + rest + 1;
+        T0 = (kind == 0 ? dir : across) * (sign * T(rank) * config_.search_step_m);
       }
-      const RelPoseFitResult<T> r =
-          fit_.fit(seg, axis * (sign * T(m) * config_.search_step_m), config_.search_coarse_iterations);
+      const RelPoseFitResult<T> r = fit_.fit(seg, T0, yaw0, config_.search_coarse_iterations);
       const bool usable = r.status == FitStatus::kOk || r.status == FitStatus::kNotConverged;
       if (usable && r.T_c_m.allFinite() && (!have || r.rms_uT < coarse.rms_uT)) {
         coarse = r;
@@ -388,27 +417,31 @@ RelPoseFitResult<T> RelPoseCorrector<T>::run_fit(const SegmentBuffer<T>& seg, bo
     }
   }
   if (!have) return first;
-  const RelPoseFitResult<T> fine = fit_.fit(seg, coarse.T_c_m);
+  const RelPoseFitResult<T> fine = fit_.fit(seg, coarse.T_c_m, coarse.rot_c_rad.z(), fit_.config().iterations);
   return fine.status == FitStatus::kOk ? fine : first;
 }
 
 template <typename T>
 bool RelPoseCorrector<T>::run_pending_fit() {
   if (handoff_.load(std::memory_order_acquire) != kQueued) return false;
-  pending_result_ = run_fit(pending_, pending_search_, pending_cursor_);
+  pending_result_ = run_fit(pending_, pending_search_, pending_cursor_, pending_anchor_m_);
   handoff_.store(kDone, std::memory_order_release);
   return true;
 }
 
 template <typename T>
 void RelPoseCorrector<T>::finish(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind,
-                                 const RelPoseFitResult<T>& r, bool searched, RelPoseFitResult<T>* result) {
+                                 const RelPoseFitResult<T>& r, bool searched, T heading_reach_m,
+                                 RelPoseFitResult<T>* result) {
   ++counters_.fits;
   if (kind == SegmentKind::kSensorMoving) ++counters_.swing_fits;
   if (searched) ++counters_.searched;
   // The window is judged before this fit counts against it.
   T limit = reacquire_fits_ > 0 ? config_.reacquire_correction_m : config_.max_correction_m;
-  if (searched) limit = search_reach_m() + config_.max_correction_m;
+  if (searched) {
+    const T reach = heading_reach_m > search_reach_m() ? heading_reach_m : search_reach_m();
+    limit = reach + config_.max_correction_m;
+  }
   if (reacquire_fits_ > 0) --reacquire_fits_;
   ++counters_.by_status[static_cast<int>(r.status) % 5];
   bool landed = false;
@@ -430,6 +463,7 @@ void RelPoseCorrector<T>::finish(FootNavigator<T>& left, FootNavigator<T>& right
   if (landed) {
     searching_ = false;
     failures_in_row_ = 0;
+    anchor_m_ = left.state().pos_n_m;
   } else if (++failures_in_row_ >= config_.search_after_failures) {
     // Lock lost (a stuck sensor, a slip, a gap's restart) or never found (a
     // donning guess too far off): after search_after_failures fits in a row

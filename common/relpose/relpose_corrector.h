@@ -73,16 +73,28 @@ struct RelPoseConfig {
   // lands again, each segment is searched: besides the usual fit,
   // search_starts_per_segment starts from a fixed pattern (+-1..steps steps
   // along the magnet foot's travel in the segment, +-1..cross_steps across
-  // it, nearest first; the next segment takes the next starts, round the
-  // pattern), each search_coarse_iterations steps; the lowest-rms end of
-  // those that converged or nearly did is refined by one full fit, which
-  // must pass as any fit does; corrections up to steps*step +
-  // max_correction_m allowed. A searched segment costs at most 2 + starts x
+  // it, +-1..heading_steps turns, nearest first; the next segment takes the
+  // next starts, round the pattern), each search_coarse_iterations steps;
+  // the lowest-rms end of those that converged or nearly did is refined by
+  // one full fit, which must pass as any fit does; corrections up to
+  // steps*step (or the largest turn's move, if more) + max_correction_m
+  // allowed. A searched segment costs at most 2 + starts x
   // coarse/iterations full fits: with 2 starts of 3 iterations, 3 fits, which
   // the CPU budget (25 % at 400 Hz) holds (docs/firmware.md).
   T search_step_m = T(0.2);
   int search_steps = 4;
-  int search_cross_steps = 2;  // the same across the travel (heading error)
+  int search_cross_steps = 2;  // the same across the travel
+  // Heading starts: the feet's relative heading off by +-1..heading_steps x
+  // heading_step since the lock last held (or since donning: the IMUs'
+  // mounting, the feet's toe-out) turns the magnet foot's track about where
+  // it then was, and the offset across grows with every metre walked past
+  // the across starts' reach (seed 218 of the firmware's fused stream, 0.084
+  // rad at donning, never locked without them; 197, 0.117 rad, not even
+  // with them: docs/firmware.md). A start turns the fit's C_c and moves T_c
+  // to match. In the pattern after the along and across starts of the same
+  // rank.
+  T search_heading_step_rad = T(0.04);
+  int search_heading_steps = 3;
   int search_starts_per_segment = 2;
   int search_coarse_iterations = 3;
   // The same search once this many fits in a row have not landed (a lost
@@ -152,6 +164,7 @@ class RelPoseCorrector {
   }
   // The magnet foot restarted after its outage (FootOutput::restarted).
   void note_restart() {
+    anchor_stale_ = true;
     have_prev_ = false;
     other_foot_ = -1;
     segment_.clear();
@@ -182,13 +195,27 @@ class RelPoseCorrector {
                                Eigen::Matrix<T, 6, 1>& z, Eigen::Matrix<T, 6, 6>& G);
   // How far along the travel the search reaches.
   T search_reach_m() const { return T(config_.search_steps) * config_.search_step_m; }
+  // heading_reach_m: heading_reach_m() of a searched segment.
   void finish(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind, const RelPoseFitResult<T>& r,
-              bool searched, RelPoseFitResult<T>* result);
+              bool searched, T heading_reach_m, RelPoseFitResult<T>* result);
   // The fit's correction as a move of the corrected foot (at lever_left_m_ or
   // lever_right_m_ by kind).
   Vec3<T> correction_move(SegmentKind kind, const RelPoseFitResult<T>& r) const;
-  RelPoseFitResult<T> run_fit(const SegmentBuffer<T>& seg, bool search, int cursor) const;
-  int search_pattern_size() const { return 2 * (config_.search_steps + config_.search_cross_steps); }
+  // anchor_m: the magnet foot where the lock last held (the heading starts'
+  // pivot).
+  RelPoseFitResult<T> run_fit(const SegmentBuffer<T>& seg, bool search, int cursor, const Vec3<T>& anchor_m) const;
+  int search_pattern_size() const {
+    return 2 * (config_.search_steps + config_.search_cross_steps + config_.search_heading_steps);
+  }
+  // The pattern's entry e: its kind (0 along, 1 across, 2 heading) and rank
+  // (1..), pairs of opposite signs, ranks interleaved, nearest first.
+  void search_entry(int e, int& kind, int& rank, T& sign) const;
+  // How far a heading start may move the foot on a segment starting at
+  // pivot_m: the largest turn's lever from the anchor.
+  T heading_reach_m(const Vec3<T>& pivot_m, const Vec3<T>& anchor_m) const {
+    const T dx = pivot_m.x() - anchor_m.x(), dy = pivot_m.y() - anchor_m.y();
+    return T(config_.search_heading_steps) * config_.search_heading_step_rad * std::sqrt(dx * dx + dy * dy);
+  }
   // Where the next searched segment starts in the pattern (step context).
   int take_search_cursor() {
     const int c = search_cursor_;
@@ -214,6 +241,13 @@ class RelPoseCorrector {
   int failures_in_row_ = 0;
   bool pending_search_ = false;   // searching_ when the pending segment was queued
   int pending_cursor_ = 0;        // and where in the pattern its search starts
+  // The magnet foot where the lock last held: at donning, at each landed fit
+  // of its own, at its restart after an outage (anchor_stale_: taken at the
+  // next step); pending_anchor_m_ the anchor when the pending segment was
+  // queued.
+  Vec3<T> anchor_m_ = Vec3<T>::Zero(), pending_anchor_m_ = Vec3<T>::Zero();
+  T pending_heading_reach_m_ = T(0);
+  bool anchor_stale_ = false;
   int search_cursor_ = 0;
   // Both feet at the queued stance end, and at the stance end whose fit is
   // being applied (where the correction's rotation acts about).

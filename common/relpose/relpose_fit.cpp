@@ -71,7 +71,8 @@ bool RelPoseFit<T>::predict_with_track(const RelPoseSample<T>& s, const Vec3<T>&
 }
 
 template <typename T>
-RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T>& T_init, int iterations) const {
+RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T>& T_init, T yaw_init_rad,
+                                       int iterations) const {
   // Unknowns [T_c; rotation]; step 4's nuisance (e, o) is 6 too.
   using Mat6 = Eigen::Matrix<T, 6, 6>;
   using Vec6 = Eigen::Matrix<T, 6, 1>;
@@ -91,11 +92,14 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   T info[SegmentBuffer<T>::kCapacity];  // 1/sigma_i^2 relative to 1/noise^2
   Vec3<T> b_lo = Vec3<T>::Constant(T(1e30)), b_hi = Vec3<T>::Constant(T(-1e30));
   int used = 0;
+  // A turn about the vertical: the rigid and the heading-only track models
+  // predict alike there.
+  const Mat3<T> C_init = heading_turn(yaw_init_rad);
   for (int i = 0; i < n; ++i) {
     Vec3<T> b;
     use[i] = seg[i].field_uT.allFinite() &&
              seg[i].field_uT.cwiseAbs().maxCoeff() < config_.saturation_uT &&
-             predict(seg[i], pivot, T_init, Mat3<T>::Identity(), b, nullptr);
+             predict(seg[i], pivot, T_init, C_init, b, nullptr);
     weight[i] = T(1);
     info[i] = T(1);
     if (use[i]) {
@@ -113,7 +117,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   const T prior_w = T(1) / (config_.prior_rot_rad * config_.prior_rot_rad);
 
   Vec3<T> T_c = T_init;
-  Mat3<T> C_c = Mat3<T>::Identity();
+  Mat3<T> C_c = C_init;
 
   // One pass: centred normal equations, weighted cost, ambient estimate.
   struct Normal {

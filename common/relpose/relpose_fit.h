@@ -163,7 +163,13 @@ class RelPoseFit {
     return fit(segment, T_init, config_.iterations);
   }
   // ... in at most `iterations` steps (the search's cheap coarse starts).
-  RelPoseFitResult<T> fit(const SegmentBuffer<T>& segment, const Vec3<T>& T_init, int iterations) const;
+  RelPoseFitResult<T> fit(const SegmentBuffer<T>& segment, const Vec3<T>& T_init, int iterations) const {
+    return fit(segment, T_init, T(0), iterations);
+  }
+  // ... and C_c started at a turn of yaw_init_rad about the vertical (the
+  // search's heading starts: the feet's relative heading off since the lock).
+  RelPoseFitResult<T> fit(const SegmentBuffer<T>& segment, const Vec3<T>& T_init, T yaw_init_rad,
+                          int iterations) const;
 
   // Prediction and its Jacobian for one sample at a given correction (public
   // for the derivative tests and the host-side Ceres cross-check).

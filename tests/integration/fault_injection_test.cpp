@@ -193,10 +193,11 @@ TEST(FaultInjection, AWrongDonningGuessIsSearchedFrom) {
   // lock. It did not search before a first fit had landed (seed 179's clean
   // run, its feet 0.04 rad from parallel, then applied none of 41 fits; now
   // 37). Whether the search re-acquires is not asserted: on seeds 100-107 it
-  // did on 4 of 8 walks (0.15 m off: 7 of 8). Where the first fits fail the
-  // feet's relative heading error (0.02-0.12 rad at donning in the simulator)
-  // grows the lateral offset with every metre, past the search's +-0.4 m
-  // across the travel; the search has no heading (docs/firmware.md).
+  // did on 7 of 16 walks (seeds 100-115; 0.15 m off: 7 of 8 of 100-107).
+  // Where the first fits fail the feet's relative heading error (0.02-0.12
+  // rad at donning in the simulator) grows the offset across the travel with
+  // every metre; the search's heading starts catch some of it
+  // (docs/firmware.md).
   const Outcome o = run(nullptr, false, [](PipelineConfig<float>& c) { c.relpose.initial_offset_m.x() -= 0.3f; });
   std::printf("donning 0.3 m off: fits applied %u (clean %u), searched %u\n", o.fits.applied,
               baseline().fits.applied, o.fits.searched);

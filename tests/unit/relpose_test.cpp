@@ -167,6 +167,31 @@ TEST(RelPoseFit, RecoversAKnownRelativePoseErrorDespiteTheFiniteMagnet) { recove
 // The document's rigid C_c on a track error of that kind.
 TEST(RelPoseFit, RigidModelRecoversARigidTrackError) { recovers_known_error(true); }
 
+TEST(RelPoseFit, AHeadingStartReachesALargeHeadingError) {
+  // The corrector's heading starts (RelPoseConfig::search_heading_*): a
+  // start with C_c turned by the heading error lands; a zero yaw start is
+  // the plain start, to the bit.
+  sim::Rng rng(515);
+  const RelPoseFit<double> fit(RelPoseFitConfig<double>(), nominal_magnet());
+  int landed = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    const double yaw = (trial % 2 ? 1.0 : -1.0) * rng.uniform(0.10, 0.15);
+    const Vector3d eT(rng.normal(0.03), rng.normal(0.03), rng.normal(0.01));
+    const Swing sw = make_swing(rng, eT, Vector3d(0.0, 0.0, yaw), -rng.uniform(0.15, 0.25), 0.4);
+    const auto plain = fit.fit(sw.estimated, sw.true_T, 6);
+    const auto zero = fit.fit(sw.estimated, sw.true_T, 0.0, 6);
+    EXPECT_EQ(plain.status, zero.status);
+    EXPECT_EQ(plain.T_c_m, zero.T_c_m);
+    EXPECT_EQ(plain.rot_c_rad, zero.rot_c_rad);
+    const auto turned = fit.fit(sw.estimated, sw.true_T, -yaw, 6);
+    if (turned.status != FitStatus::kOk) continue;
+    ++landed;
+    EXPECT_LT((turned.T_c_m - sw.true_T).norm(), 0.01) << "trial " << trial;
+    EXPECT_NEAR(turned.rot_c_rad.z(), -yaw, 0.03) << "trial " << trial;
+  }
+  EXPECT_GE(landed, 9);
+}
+
 TEST(RelPoseFit, RejectsAStillMagnetAndAFarOne) {
   sim::Rng rng(5);
   const RelPoseFit<double> fit(RelPoseFitConfig<double>(), nominal_magnet());

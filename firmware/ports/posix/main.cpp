@@ -149,9 +149,10 @@ int main(int argc, char** argv) {
     const auto& L = app->pipeline().foot(kLeftFoot).state().pos_n_m;
     const auto& R = app->pipeline().foot(kRightFoot).state().pos_n_m;
     std::fprintf(stderr,
-                 "magstride-fw-posix: %u samples, %u frames, fits applied %u, late %u; end left [%.4f %.4f %.4f] "
-                 "right [%.4f %.4f %.4f] m%s\n",
-                 app->samples(), sink.frames_, app->health().fits_applied, app->health().late_fits, double(L.x()),
+                 "magstride-fw-posix: %u samples, %u frames, fits applied %u of %u (searched %u), late %u; "
+                 "end left [%.4f %.4f %.4f] right [%.4f %.4f %.4f] m%s\n",
+                 app->samples(), sink.frames_, app->health().fits_applied, app->pipeline().corrector().counters().fits,
+                 app->pipeline().corrector().counters().searched, app->health().late_fits, double(L.x()),
                  double(L.y()), double(L.z()), double(R.x()), double(R.y()), double(R.z()),
                  ok ? "" : " (INPUT OR OUTPUT ERROR)");
   }
