@@ -36,7 +36,7 @@ void RelPoseCorrector<T>::merge_frames(FootNavigator<T>& left, const FootNavigat
   P.col(F::kAtt + 2).setZero();
   P(F::kAtt + 2, F::kAtt + 2) = sy * sy;
   merged_ = true;
-  anchor_m_ = L.pos_n_m;
+  anchor_m_ = magnet_pos_m(left);
   anchor_stale_ = false;
   // The donning pose is a guess: the first fits may move the foot further
   // than one step's drift (measured: seed 962 of straight59 lost lock for the
@@ -80,7 +80,7 @@ void RelPoseCorrector<T>::pose_measurement(const RelPoseFitResult<T>& r, const V
 
 template <typename T>
 void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind,
-                                const RelPoseFitResult<T>& r, bool searched) {
+                                const RelPoseFitResult<T>& r, bool searched, T search_reach) {
   // Step 3 corrects the magnet (left) foot by G, step 4 the magnetometer
   // (right) foot by G^-1 (the fit always moves the magnet's track).
   const bool step4 = kind == SegmentKind::kSensorMoving;
@@ -158,8 +158,7 @@ void RelPoseCorrector<T>::apply(FootNavigator<T>& left, FootNavigator<T>& right,
     // (half of it as sigma) so the gate judges the fit against that, not
     // against what the filter believed before it lost the magnet.
     auto& P = moved.mutable_filter().covariance();
-    const T reach = search_reach_m();
-    for (int i = 0; i < 3; ++i) P(F::kPos + i, F::kPos + i) += T(0.25) * reach * reach;
+    for (int i = 0; i < 3; ++i) P(F::kPos + i, F::kPos + i) += T(0.25) * search_reach * search_reach;
   }
   // The fit measures the difference of the two feet's errors. Both feet
   // share it by their own uncertainty (each filter sees the other's pose
@@ -269,7 +268,7 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
     return false;
   }
   if (anchor_stale_) {
-    anchor_m_ = left.state().pos_n_m;
+    anchor_m_ = magnet_pos_m(left);
     anchor_stale_ = false;
   }
   if (oR.event == StanceEvent::kStanceStart) segment_.clear();
@@ -331,7 +330,7 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
     pending_search_ = still && searching_;
     pending_cursor_ = pending_search_ ? take_search_cursor() : 0;
     pending_anchor_m_ = anchor_m_;
-    pending_heading_reach_m_ = pending_.size() > 0 ? heading_reach_m(pending_[0].magnet_pos_n_m, anchor_m_) : T(0);
+    pending_heading_reach_m_ = heading_reach_m(magnet_pos_m(left), anchor_m_);
     due_in_ = config_.apply_delay_samples;
     handoff_.store(kQueued, std::memory_order_release);
     if (config_.fit_in_step) run_pending_fit();
@@ -342,7 +341,7 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
   const bool search = still && searching_;
   const RelPoseFitResult<T> r = run_fit(*ended, search, search ? take_search_cursor() : 0, anchor_m_);
   const SegmentKind kind = ended->kind();
-  const T reach = ended->size() > 0 ? heading_reach_m((*ended)[0].magnet_pos_n_m, anchor_m_) : T(0);
+  const T reach = heading_reach_m(magnet_pos_m(left), anchor_m_);
   ended->clear();
   lever_left_m_ = left.state().pos_n_m;
   lever_right_m_ = right.state().pos_n_m;
@@ -390,8 +389,6 @@ RelPoseFitResult<T> RelPoseCorrector<T>::run_fit(const SegmentBuffer<T>& seg, bo
   if (len > T(0.05) && size > 0) {
     dir *= T(1) / len;
     const Vec3<T> across(-dir.y(), dir.x(), T(0));
-    Vec3<T> lever = anchor_m - seg[0].magnet_pos_n_m;  // from the fit's pivot
-    lever.z() = T(0);
     const int starts = config_.search_starts_per_segment < size ? config_.search_starts_per_segment : size;
     for (int j = 0; j < starts; ++j) {
       int kind, rank;
@@ -400,11 +397,8 @@ RelPoseFitResult<T> RelPoseCorrector<T>::run_fit(const SegmentBuffer<T>& seg, bo
       Vec3<T> T0;
       T yaw0 = T(0);
       if (kind == 2) {
-        // The track turned by yaw0 about the anchor: about the pivot, plus
-        // T_c = (I - Rz) (anchor - pivot).
         yaw0 = sign * T(rank) * config_.search_heading_step_rad;
-        const T c = std::cos(yaw0), sn = std::sin(yaw0);
-        T0 = lever - Vec3<T>(c * lever.x() - sn * lever.y(), sn * lever.x() + c * lever.y(), T(0));
+        T0 = heading_start_T_c(anchor_m, seg[0].magnet_pos_n_m, yaw0);
       } else {
         T0 = (kind == 0 ? dir : across) * (sign * T(rank) * config_.search_step_m);
       }
@@ -438,10 +432,8 @@ void RelPoseCorrector<T>::finish(FootNavigator<T>& left, FootNavigator<T>& right
   if (searched) ++counters_.searched;
   // The window is judged before this fit counts against it.
   T limit = reacquire_fits_ > 0 ? config_.reacquire_correction_m : config_.max_correction_m;
-  if (searched) {
-    const T reach = heading_reach_m > search_reach_m() ? heading_reach_m : search_reach_m();
-    limit = reach + config_.max_correction_m;
-  }
+  const T reach = !searched ? T(0) : heading_reach_m > search_reach_m() ? heading_reach_m : search_reach_m();
+  if (searched) limit = reach + config_.max_correction_m;
   if (reacquire_fits_ > 0) --reacquire_fits_;
   ++counters_.by_status[static_cast<int>(r.status) % 5];
   bool landed = false;
@@ -450,7 +442,7 @@ void RelPoseCorrector<T>::finish(FootNavigator<T>& left, FootNavigator<T>& right
       ++counters_.rejected_size;
     } else {
       const uint32_t before = counters_.applied;
-      apply(left, right, kind, r, searched);
+      apply(left, right, kind, r, searched, reach);
       landed = counters_.applied > before;
     }
   } else {
@@ -463,7 +455,7 @@ void RelPoseCorrector<T>::finish(FootNavigator<T>& left, FootNavigator<T>& right
   if (landed) {
     searching_ = false;
     failures_in_row_ = 0;
-    anchor_m_ = left.state().pos_n_m;
+    anchor_m_ = magnet_pos_m(left);
   } else if (++failures_in_row_ >= config_.search_after_failures) {
     // Lock lost (a stuck sensor, a slip, a gap's restart) or never found (a
     // donning guess too far off): after search_after_failures fits in a row

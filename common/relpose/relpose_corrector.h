@@ -95,6 +95,11 @@ struct RelPoseConfig {
   // rank.
   T search_heading_step_rad = T(0.04);
   int search_heading_steps = 3;
+  // The most a heading start may move the foot (the size gate, and fused
+  // mode's opened position variance): without it the gate would open with
+  // the distance walked since the lock, without bound in patent and chain
+  // mode.
+  T search_heading_max_reach_m = T(2.0);
   int search_starts_per_segment = 2;
   int search_coarse_iterations = 3;
   // The same search once this many fits in a row have not landed (a lost
@@ -184,8 +189,10 @@ class RelPoseCorrector {
   // previous step's (the reading's instant).
   void pose_back(int foot, const NavState<T>& now, T back_fraction, Vec3<T>& pos, Mat3<T>& C) const;
   void merge_frames(FootNavigator<T>& left, const FootNavigator<T>& right);
+  // search_reach_m: how far a searched fit may have moved the foot (0 unless
+  // searched).
   void apply(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind, const RelPoseFitResult<T>& r,
-             bool searched);
+             bool searched, T search_reach_m);
   // How a foot at lever (from the pivot p_0) moves when turned by A: under G
   // (A = C_c, then + T_c) or under G^-1 (- T_c, then A = C_c').
   static Vec3<T> foot_move(const Vec3<T>& lever, const Vec3<T>& T_c, const Mat3<T>& A, bool inverse);
@@ -195,7 +202,8 @@ class RelPoseCorrector {
                                Eigen::Matrix<T, 6, 1>& z, Eigen::Matrix<T, 6, 6>& G);
   // How far along the travel the search reaches.
   T search_reach_m() const { return T(config_.search_steps) * config_.search_step_m; }
-  // heading_reach_m: heading_reach_m() of a searched segment.
+  // heading_reach_m: heading_reach_m() of a searched segment, at the magnet
+  // foot where the correction is measured (the stance end).
   void finish(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind, const RelPoseFitResult<T>& r,
               bool searched, T heading_reach_m, RelPoseFitResult<T>* result);
   // The fit's correction as a move of the corrected foot (at lever_left_m_ or
@@ -210,12 +218,30 @@ class RelPoseCorrector {
   // The pattern's entry e: its kind (0 along, 1 across, 2 heading) and rank
   // (1..), pairs of opposite signs, ranks interleaved, nearest first.
   void search_entry(int e, int& kind, int& rank, T& sign) const;
-  // How far a heading start may move the foot on a segment starting at
-  // pivot_m: the largest turn's lever from the anchor.
-  T heading_reach_m(const Vec3<T>& pivot_m, const Vec3<T>& anchor_m) const {
-    const T dx = pivot_m.x() - anchor_m.x(), dy = pivot_m.y() - anchor_m.y();
-    return T(config_.search_heading_steps) * config_.search_heading_step_rad * std::sqrt(dx * dx + dy * dy);
+  // How far a heading start may move the magnet foot standing at foot_m: the
+  // largest turn's lever from the anchor, at most search_heading_max_reach_m.
+  T heading_reach_m(const Vec3<T>& foot_m, const Vec3<T>& anchor_m) const {
+    const T dx = foot_m.x() - anchor_m.x(), dy = foot_m.y() - anchor_m.y();
+    const T r = T(config_.search_heading_steps) * config_.search_heading_step_rad * std::sqrt(dx * dx + dy * dy);
+    return r < config_.search_heading_max_reach_m ? r : config_.search_heading_max_reach_m;
   }
+  // The magnet's position on the left foot (the fit's pivot is a magnet
+  // position; the anchor is kept as one too).
+  Vec3<T> magnet_pos_m(const FootNavigator<T>& left) const {
+    return left.state().pos_n_m + left.state().q_nav_from_body * config_.magnet_pos_left_body_m;
+  }
+
+ public:
+  // The T_c that starts a fit with the magnet foot's track turned by yaw_rad
+  // about anchor_m, given the fit's model p = pivot + Rz (p_i - pivot) + T_c:
+  // T_c = (I - Rz) (anchor - pivot), horizontal.
+  static Vec3<T> heading_start_T_c(const Vec3<T>& anchor_m, const Vec3<T>& pivot_m, T yaw_rad) {
+    const T lx = anchor_m.x() - pivot_m.x(), ly = anchor_m.y() - pivot_m.y();
+    const T c = std::cos(yaw_rad), sn = std::sin(yaw_rad);
+    return Vec3<T>(lx - (c * lx - sn * ly), ly - (sn * lx + c * ly), T(0));
+  }
+
+ private:
   // Where the next searched segment starts in the pattern (step context).
   int take_search_cursor() {
     const int c = search_cursor_;
@@ -241,10 +267,10 @@ class RelPoseCorrector {
   int failures_in_row_ = 0;
   bool pending_search_ = false;   // searching_ when the pending segment was queued
   int pending_cursor_ = 0;        // and where in the pattern its search starts
-  // The magnet foot where the lock last held: at donning, at each landed fit
-  // of its own, at its restart after an outage (anchor_stale_: taken at the
-  // next step); pending_anchor_m_ the anchor when the pending segment was
-  // queued.
+  // The magnet where the lock last held: at donning, at each landed step-3
+  // fit, after either foot restarts from an outage (anchor_stale_: taken at
+  // the next step, once the pipeline has placed the foot);
+  // pending_anchor_m_ the anchor when the pending segment was queued.
   Vec3<T> anchor_m_ = Vec3<T>::Zero(), pending_anchor_m_ = Vec3<T>::Zero();
   T pending_heading_reach_m_ = T(0);
   bool anchor_stale_ = false;

@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include "common/relpose/relpose_corrector.h"
 #include "common/relpose/relpose_fit.h"
 #include "tools/sim/magnetics.h"
 #include "tools/sim/random.h"
@@ -188,6 +189,33 @@ TEST(RelPoseFit, AHeadingStartReachesALargeHeadingError) {
     ++landed;
     EXPECT_LT((turned.T_c_m - sw.true_T).norm(), 0.01) << "trial " << trial;
     EXPECT_NEAR(turned.rot_c_rad.z(), -yaw, 0.03) << "trial " << trial;
+  }
+  EXPECT_GE(landed, 9);
+}
+
+TEST(RelPoseCorrector, HeadingStartTurnsTheTrackAboutTheAnchor) {
+  // A magnet track whose heading has been off by yaw since the anchor A
+  // (the estimate is the truth turned about A): est_i = A + R (p_i - A),
+  // i.e. make_swing's p_0 + e + R (p_i - p_0) with e = (R - I)(p_0 - A). The
+  // search's heading start for the turn back, -yaw, must be the T_c that
+  // undoes it, and the fit must land there from it.
+  sim::Rng rng(8128);
+  const RelPoseFit<double> fit(RelPoseFitConfig<double>(), nominal_magnet());
+  int landed = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    const double yaw = (trial % 2 ? 1.0 : -1.0) * rng.uniform(0.04, 0.12);
+    const Vector3d p0(-0.45, -rng.uniform(0.15, 0.25), 0.05);  // make_swing's first true point
+    const Vector3d anchor = p0 + Vector3d(-rng.uniform(2.0, 8.0), rng.normal(0.3), 0.0);
+    const Matrix3d R = rot(Vector3d(0, 0, yaw));
+    const Vector3d e = (R - Matrix3d::Identity()) * (p0 - anchor);
+    const Swing sw = make_swing(rng, e, Vector3d(0, 0, yaw), p0.y(), 0.4);
+    const Vector3d start =
+        RelPoseCorrector<double>::heading_start_T_c(anchor, sw.estimated[0].magnet_pos_n_m, -yaw);
+    EXPECT_LT((start - sw.true_T).norm(), 1e-9) << "trial " << trial;
+    const auto r = fit.fit(sw.estimated, start, -yaw, 6);
+    if (r.status != FitStatus::kOk) continue;
+    ++landed;
+    EXPECT_LT((r.T_c_m - sw.true_T).norm(), 0.01) << "trial " << trial;
   }
   EXPECT_GE(landed, 9);
 }
