@@ -425,14 +425,14 @@ bool RelPoseCorrector<T>::run_pending_fit() {
 
 template <typename T>
 void RelPoseCorrector<T>::finish(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind,
-                                 const RelPoseFitResult<T>& r, bool searched, T heading_reach_m,
+                                 const RelPoseFitResult<T>& r, bool searched, T heading_reach,
                                  RelPoseFitResult<T>* result) {
   ++counters_.fits;
   if (kind == SegmentKind::kSensorMoving) ++counters_.swing_fits;
   if (searched) ++counters_.searched;
   // The window is judged before this fit counts against it.
   T limit = reacquire_fits_ > 0 ? config_.reacquire_correction_m : config_.max_correction_m;
-  const T reach = !searched ? T(0) : heading_reach_m > search_reach_m() ? heading_reach_m : search_reach_m();
+  const T reach = !searched ? T(0) : heading_reach > search_reach_m() ? heading_reach : search_reach_m();
   if (searched) limit = reach + config_.max_correction_m;
   if (reacquire_fits_ > 0) --reacquire_fits_;
   ++counters_.by_status[static_cast<int>(r.status) % 5];

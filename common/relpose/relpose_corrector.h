@@ -202,10 +202,10 @@ class RelPoseCorrector {
                                Eigen::Matrix<T, 6, 1>& z, Eigen::Matrix<T, 6, 6>& G);
   // How far along the travel the search reaches.
   T search_reach_m() const { return T(config_.search_steps) * config_.search_step_m; }
-  // heading_reach_m: heading_reach_m() of a searched segment, at the magnet
+  // heading_reach: heading_reach_m() of a searched segment, at the magnet
   // foot where the correction is measured (the stance end).
   void finish(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind, const RelPoseFitResult<T>& r,
-              bool searched, T heading_reach_m, RelPoseFitResult<T>* result);
+              bool searched, T heading_reach, RelPoseFitResult<T>* result);
   // The fit's correction as a move of the corrected foot (at lever_left_m_ or
   // lever_right_m_ by kind).
   Vec3<T> correction_move(SegmentKind kind, const RelPoseFitResult<T>& r) const;
@@ -236,9 +236,8 @@ class RelPoseCorrector {
   // about anchor_m, given the fit's model p = pivot + Rz (p_i - pivot) + T_c:
   // T_c = (I - Rz) (anchor - pivot), horizontal.
   static Vec3<T> heading_start_T_c(const Vec3<T>& anchor_m, const Vec3<T>& pivot_m, T yaw_rad) {
-    const T lx = anchor_m.x() - pivot_m.x(), ly = anchor_m.y() - pivot_m.y();
-    const T c = std::cos(yaw_rad), sn = std::sin(yaw_rad);
-    return Vec3<T>(lx - (c * lx - sn * ly), ly - (sn * lx + c * ly), T(0));
+    const Vec3<T> lever(anchor_m.x() - pivot_m.x(), anchor_m.y() - pivot_m.y(), T(0));
+    return lever - RelPoseFit<T>::heading_turn(yaw_rad) * lever;
   }
 
  private:
