@@ -56,18 +56,17 @@ add_test(NAME accuracy_tool_json_interface
 set_tests_properties(accuracy_tool_json_interface PROPERTIES TIMEOUT 600)
 
 # The simulator-honesty report runs and keeps its JSON form (real-recordings
-# issue). With the plain ZUPT on both sides (--set rocker=0) the simulator
-# stays no more than 2x kinder than the OpenShoe loops in vertical drift,
-# stance duration and stance fraction (5 seeds, 2026-12-14: real/sim 1.13,
-# 0.89, 0.91). With the rocker ZUPT on both (the default) the stance rows are
-# asserted the same way, but not the vertical drift: there the simulator is
-# kinder, 2.65x at 5 seeds (0.119 against 0.316 m per 100 m): its heel rise
-# turns about exactly the point the rocker assumes, the real foot does not
-# (docs/simulator.md; open under the real-recordings issue). The guard at 4x
-# catches it getting worse. The rate while held still is the one figure far
-# kinder in both (docs/simulator.md): not asserted.
+# issue). With the plain ZUPT on both sides (--set rocker=0) and with the
+# rocker ZUPT (the default) the simulator stays no more than 2x kinder than
+# the OpenShoe loops in vertical drift, stance duration and stance fraction,
+# and in how the foot held still turns (its median rate and its pitch change
+# per stance). 5 seeds, 2026-12-14, since the simulator's mid-stance roll
+# (docs/simulator.md): vertical real/sim 0.79 plain, 0.80 rocker (before the
+# roll 1.13 and 2.65), stance 0.90 and 0.92, rate 1.15 (was 25), pitch
+# change 1.10 (was 8.6). Not asserted: the foot-flat fraction (0.64 sim
+# against 0.28 real).
 add_test(NAME compare_sim_real_report
-  COMMAND bash -c "tools/compare-sim-real --seeds 2 --set rocker=0 --json 2>/dev/null | python3 -c 'import json,sys; t=json.load(sys.stdin)[\"table\"]; assert all(t[k][\"sim\"] is not None and t[k][\"real\"] is not None for k in t), t; r={k: t[k][\"real_over_sim\"] for k in (\"v_drift_m_per_100m\", \"stance_median_s\", \"stance_fraction\")}; assert all(v < 2.0 for v in r.values()), r; print(\"plain ZUPT: 3 passed\", r)' && tools/compare-sim-real --seeds 2 --json 2>/dev/null | python3 -c 'import json,sys; t=json.load(sys.stdin)[\"table\"]; r={k: t[k][\"real_over_sim\"] for k in (\"v_drift_m_per_100m\", \"stance_median_s\", \"stance_fraction\")}; assert r[\"stance_median_s\"] < 2.0 and r[\"stance_fraction\"] < 2.0 and r[\"v_drift_m_per_100m\"] < 4.0, r; print(\"rocker ZUPT: 3 passed (vertical drift not within 2x: see docs/simulator.md)\", r)'"
+  COMMAND bash -c "for s in 'rocker=0' 'rocker=1'; do tools/compare-sim-real --seeds 2 --set \$s --json 2>/dev/null | python3 -c 'import json,sys; t=json.load(sys.stdin)[\"table\"]; assert all(t[k][\"sim\"] is not None and t[k][\"real\"] is not None for k in t), t; r={k: t[k][\"real_over_sim\"] for k in (\"v_drift_m_per_100m\", \"stance_median_s\", \"stance_fraction\", \"stance_rate_median_radps\", \"stance_pitch_change_rad\")}; assert all(v < 2.0 for v in r.values()), r; print(sys.argv[1], \"5 passed\", r)' \$s || exit 1; done"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(compare_sim_real_report PROPERTIES TIMEOUT 300)
 

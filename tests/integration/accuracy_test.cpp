@@ -119,7 +119,13 @@ TEST(MagnetCorrection, RelativePoseOfTheFeetIsHeld) {
 // fit finds is the track's; on real ones mostly the accelerometer bias's.)
 TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
   for (int seed : {8675, 309}) {
-    const std::string out = testing::simulate("straight59", seed, "--ideal --anomaly-uT 0 0");
+    // Without the mid-stance roll: with it the standing sensor turns by
+    // ~0.04 rad under the Earth field during each step-3 fit, which the
+    // fit's constant ambient does not model, and on these ideal walks the
+    // chain lost its precision (seed 8675: patent with step 4 0.006 ->
+    // 0.49 m, chain 0.007 -> 0.53 m; docs/relpose-fit.md). Measured on
+    // realistic walks in the accuracy runs; this test is about the chain.
+    const std::string out = testing::simulate("straight59", seed, "--ideal --anomaly-uT 0 0 --stance-roll-rad 0");
     rec::Recording r;
     std::string err;
     ASSERT_TRUE(rec::load_recording(out, r, err)) << err;
@@ -182,7 +188,10 @@ TEST(MagnetCorrection, DonningFromTruthStartsTheFeetInTheirTruePose) {
 // magnet's error alone (measured: median rms 0.029 uT, against 0.112 uT with
 // the instant ignored; before the simulator's heel rise 0.01 against 0.08).
 TEST(MagnetCorrection, ReadingsAreFittedAtTheirOwnInstant) {
-  const std::string out = testing::simulate("straight59", 2357, "--ideal --anomaly-uT 0 0");
+  // Without the mid-stance roll: the standing sensor's turn under the Earth
+  // field (~2 uT over a stance, not in the fit's constant ambient) leaves
+  // residuals of 0.38 uT that hide the timing's 0.2 (measured).
+  const std::string out = testing::simulate("straight59", 2357, "--ideal --anomaly-uT 0 0 --stance-roll-rad 0");
   rec::Recording r;
   std::string err;
   ASSERT_TRUE(rec::load_recording(out, r, err)) << err;

@@ -10,6 +10,8 @@
 #include "host/recording/recording.h"
 #include "tests/support/simulate.h"
 #include "tools/eval/evaluation.h"
+#include "common/nav/earth.h"
+#include "common/nav/strapdown.h"
 
 namespace magstride {
 namespace {
@@ -21,7 +23,10 @@ class IdealStraight59 : public ::testing::TestWithParam<int> {};
 TEST_P(IdealStraight59, TrackMatchesTruthWithinOneCentimetre) {
   rec::Recording r;
   std::string err;
-  ASSERT_TRUE(rec::load_recording(simulate("straight59", GetParam(), "--ideal"), r, err)) << err;
+  // Without the mid-stance roll: this checks the integration where the foot
+  // is truly still, and a rolling foot is never still (the roll's own
+  // integration is checked below, StanceRollIntegratesBackToTheTruth).
+  ASSERT_TRUE(rec::load_recording(simulate("straight59", GetParam(), "--ideal --stance-roll-rad 0"), r, err)) << err;
   // Noise-free sensors need no noise margin in the detector: a threshold of
   // 1e3 means a rate below ~5 mrad/s. The default (1e7, ~0.55 rad/s, sized for
   // real feet) fires during the slow start of heel-off and the end of
@@ -61,10 +66,21 @@ TEST(Simulator, GaitIsPlausibleAndMixedRouteCloses) {
       z_max = std::max(z_max, fd.gt_pos_m[k].z());
     }
     const double still_frac = double(still) / double(r.rows);
-    // Includes the stops; the heel rise of terminal stance is motion (0.33
-    // measured; OpenShoe's loops: 0.34 of the samples detected still).
+    // Includes the stops and the rests' slow roll; the heel rise of terminal
+    // stance is motion (0.33 measured; OpenShoe's loops: 0.34 of the samples
+    // detected still).
     EXPECT_GT(still_frac, 0.28);
     EXPECT_LT(still_frac, 0.70);
+    // The rests roll (docs/simulator.md): the truth turns slowly (0.01-0.5
+    // rad/s) in a good part of the walk. From the truth attitude, not the
+    // noisy gyro.
+    size_t slow = 0;
+    for (size_t k = 1; k < r.rows; ++k) {
+      const double dt = double(r.time_us[k] - r.time_us[k - 1]) * 1e-6;
+      const double w = Eigen::AngleAxisd(fd.gt_q_world_from_body[k - 1].conjugate() * fd.gt_q_world_from_body[k]).angle() / dt;
+      slow += w > 0.01 && w < 0.5;
+    }
+    EXPECT_GT(double(slow) / double(r.rows), 0.15) << "foot " << f;
     EXPECT_GT(peak_gyro, 5.0);     // swing pitch rates of real gait: 6-12 rad/s
     EXPECT_LT(peak_gyro, 20.0);
     EXPECT_GT(peak_acc, 3 * 9.8);  // heel strike
@@ -75,6 +91,55 @@ TEST(Simulator, GaitIsPlausibleAndMixedRouteCloses) {
   size_t mag = 0;
   for (const auto& m : r.feet[1].mag_uT) mag += m.allFinite();
   EXPECT_NEAR(double(mag) / double(r.rows), 155.0 / 400.0, 0.01);
+}
+
+// The mid-stance roll (tools/sim/gait.h) is C2 and its sensor readings are
+// its derivatives: noise-free readings integrated from the walk's first still
+// sample (a 4 s stand, then the walk: 8 s in all), with no ZUPT at all,
+// follow the truth through landings, rolling rests, heel rises and swings.
+TEST(Simulator, StanceRollIntegratesBackToTheTruth) {
+  rec::Recording r;
+  std::string err;
+  ASSERT_TRUE(rec::load_recording(simulate("straight59", 4711, "--ideal --anomaly-uT 0 0"), r, err)) << err;
+  const double g = r.sidecar["gravity_mps2"].get<double>();
+  const double lat = r.sidecar["latitude_deg"].get<double>() * M_PI / 180.0;
+  ASSERT_GT(r.sidecar["gait"]["stance_roll_rad"].get<double>(), 0.0);
+  for (int f = 0; f < 2; ++f) {
+    const auto& fd = r.feet[f];
+    StrapdownConfig<double> sc;
+    sc.gravity_mps2 = g;
+    sc.earth_rate_n_radps = EarthModel::earth_rate_n_radps(lat);
+    Strapdown<double> sd(sc);
+    NavState<double> st;
+    st.pos_n_m = fd.gt_pos_m[0];
+    st.vel_n_mps.setZero();
+    st.q_nav_from_body = fd.gt_q_world_from_body[0];
+    ASSERT_TRUE(fd.gt_stance[0]);
+    double worst = 0.0, worst_att = 0.0;
+    size_t rests_rolled = 0;
+    const size_t n = std::min<size_t>(r.rows, size_t(8.0 / (double(r.time_us[1] - r.time_us[0]) * 1e-6)));
+    for (size_t k = 1; k < n; ++k) {
+      ImuSample<double> a, b;
+      a.accel_b_mps2 = fd.accel_mps2[k - 1];
+      a.gyro_b_radps = fd.gyro_radps[k - 1];
+      b.accel_b_mps2 = fd.accel_mps2[k];
+      b.gyro_b_radps = fd.gyro_radps[k];
+      sd.propagate(st, a, b, double(r.time_us[k] - r.time_us[k - 1]) * 1e-6);
+      worst = std::max(worst, (st.pos_n_m - fd.gt_pos_m[k]).norm());
+      worst_att = std::max(worst_att, Eigen::AngleAxisd(st.q_nav_from_body.conjugate() * fd.gt_q_world_from_body[k]).angle());
+      rests_rolled += fd.gt_stance[k] && fd.gyro_radps[k].norm() > 0.01;
+    }
+    EXPECT_GT(rests_rolled, 100u) << "foot " << f << ": no slow, rolling rest in the first 8 s";
+    // Pure strapdown through 4 s of swings drifts by itself (the 400 Hz
+    // scheme's error on 3-10 rad/s swings): worst 7 and 15 mm on this walk
+    // (at 7.5 s the right foot is 12.4 mm off, 12.6 without the roll; the
+    // attitude 3e-5 rad). The roll's first version, whose contact started at
+    // mid-foot while the landing turned about the heel (a 1.7 cm/s velocity
+    // step at every landing), gave 55-97 mm here.
+    EXPECT_LT(worst, 0.025) << "foot " << f;
+    EXPECT_LT(worst_att, 1e-3) << "foot " << f;
+    std::printf("foot %d: worst position %.4f m, attitude %.2e rad over the first 8 s\n", f, worst, worst_att);
+  }
 }
 
 TEST(Simulator, SameSeedSameOutputDifferentSeedDifferent) {

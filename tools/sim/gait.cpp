@@ -39,6 +39,18 @@ Jet2 smoothstep7(Jet2 t) {
   return t4 * (Jet2(35.0) + t * (Jet2(-84.0) + t * (Jet2(70.0) + t * Jet2(-20.0))));
 }
 
+// Quintic Hermite bases on [0, 1], C2 at both ends: h5 goes 0 -> 1 with zero
+// rate and acceleration at both; hv starts at 0 with unit rate and zero
+// acceleration and ends at 0 with zero rate and acceleration.
+Jet2 h5(Jet2 s) { return jpow(s, 3) * (Jet2(10.0) + s * (Jet2(-15.0) + s * Jet2(6.0))); }
+Jet2 hv(Jet2 s) { return s + jpow(s, 3) * (Jet2(-6.0) + s * (Jet2(8.0) + s * Jet2(-3.0))); }
+// On [0, 1]: zero with all derivatives to the 7th at 0, and at 1 zero with
+// unit rate and zero acceleration: a motion that ends turning at a rate.
+Jet2 exit_ramp(Jet2 tau) {
+  const Jet2 t8 = jpow(tau, 8), tm1 = tau - Jet2(1.0);
+  return t8 * tm1 - 8.0 * (t8 * tm1 * tm1);
+}
+
 // A moving foot's pose from the jets of its point and rotation: position,
 // velocity, acceleration, attitude and body rate (from R' dR/dt).
 void set_moving_pose(const JVec3& p, const JMat3& R, const Eigen::Matrix3d& R_foot_from_body, FootPose& out) {
@@ -281,6 +293,7 @@ GaitPlan::GaitPlan(const Scenario& scenario, const GaitParams& params, double in
     m.heel_strike_pitch_rad = params_.heel_strike_pitch_rad * scale * (1.0 + rng.normal(0.08));
     m.roll_rad = params_.roll_rad * (1.0 + rng.normal(0.2)) * (mover == 0 ? -1.0 : 1.0);
     m.heel_rise_pitch_rad = params_.heel_rise_pitch_rad * scale;
+    m.stance_roll_rad = params_.stance_roll_rad * scale;
     motions_[mover].push_back(m);
     heel[mover] = to;
     yaw[mover] = m.yaw_to_rad;
@@ -330,6 +343,17 @@ GaitPlan::GaitPlan(const Scenario& scenario, const GaitParams& params, double in
   }
   close_feet();
   duration_s_ = t + 0.5;
+
+  // Walking rests are rolled through from landing to heel rise; a longer
+  // rest (a stand) rolls only in its last stance_roll_max_s, from still.
+  for (auto& ms : motions_)
+    for (size_t k = 1; k < ms.size(); ++k) {
+      const double rest = ms[k].t_start_s - (ms[k - 1].t_start_s + ms[k - 1].duration_s);
+      if (ms[k].stance_roll_rad != 0.0 && rest > 0.0 && rest <= params_.stance_roll_max_s) {
+        ms[k].roll_entry_rate_radps = ms[k].stance_roll_rad / rest;
+        ms[k - 1].landing_exit_rate_radps = ms[k].roll_entry_rate_radps;
+      }
+    }
 }
 
 int GaitPlan::motion_index(int foot, double t_s) const {
@@ -351,33 +375,67 @@ FootPose GaitPlan::pose(int foot, double t_s, const Eigen::Vector3d& r_point_foo
     // At rest on the footprint of the last motion that ended before t.
     Eigen::Vector3d heel = initial_heel_[foot];
     double yaw = initial_yaw_[foot];
+    double rest_start_s = 0.0;
     for (size_t k = cursor_[foot] + 1; k-- > 0;) {
       if (k < ms.size() && ms[k].t_start_s + ms[k].duration_s < t_s) {
         heel = ms[k].heel_to_m;
         yaw = ms[k].yaw_to_rad;
+        rest_start_s = ms[k].t_start_s + ms[k].duration_s;
         out.heel_strike_time_s = ms[k].t_start_s + 0.85 * ms[k].duration_s;
         break;
       }
     }
     const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    // The motion to come, if its heel rise has begun.
+    // The motion to come, if its mid-stance roll or heel rise has begun.
     const FootMotion* next = nullptr;
     for (size_t k = cursor_[foot]; k < ms.size() && k <= cursor_[foot] + 1; ++k)
       if (ms[k].t_start_s > t_s) {
         next = &ms[k];
         break;
       }
-    const double u = next && params_.heel_rise_s > 0.0
-                         ? (t_s - (next->t_start_s - params_.heel_rise_s)) / params_.heel_rise_s : 0.0;
-    if (u > 0.0 && next->heel_rise_pitch_rad != 0.0) {
-      // Pitch about the toe, 0 -> heel_rise_pitch with zero rate at both
-      // ends (C2 with rest before and with the motion, which starts there).
-      const Jet2 pitch = next->heel_rise_pitch_rad * smoothstep7(Jet2(u, 1.0 / params_.heel_rise_s, 0.0));
+    const double L = params_.foot_length_m;
+    Jet2 pitch(0.0);
+    Jet2 contact_x(L);  // the foot turns about (contact_x, 0, 0), on the ground
+    bool moving = false, heel_rising = false;
+    if (next) {
+      const double t_motion = next->t_start_s;
+      const double t_rise = t_motion - params_.heel_rise_s;
+      const double entry = next->roll_entry_rate_radps;
+      const double t_roll = entry > 0.0 ? rest_start_s : std::max(rest_start_s, t_motion - params_.stance_roll_max_s);
+      if (next->stance_roll_rad != 0.0 && t_motion > t_roll && t_s > t_roll) {
+        // Pitch 0 -> stance_roll by the motion's start, entered at the rate
+        // the landing left it with (or from still), the contact from
+        // the heel to the forefoot by the heel rise's start; C2 throughout.
+        const double span = t_motion - t_roll;
+        const Jet2 sr((t_s - t_roll) / span, 1.0 / span, 0.0);
+        pitch += next->stance_roll_rad * h5(sr) + (entry * span) * hv(sr);
+        if (t_rise > t_roll && t_s < t_rise) {
+          const double cspan = t_rise - t_roll;
+          contact_x = L * smoothstep7(Jet2((t_s - t_roll) / cspan, 1.0 / cspan, 0.0));
+        }
+        moving = true;
+      }
+      const double u = params_.heel_rise_s > 0.0 ? (t_s - t_rise) / params_.heel_rise_s : 0.0;
+      if (u > 0.0 && next->heel_rise_pitch_rad != 0.0) {
+        // Pitch about the toe, 0 -> heel_rise_pitch with zero rate at both
+        // ends (C2 with rest before and with the motion, which starts there).
+        pitch += next->heel_rise_pitch_rad * smoothstep7(Jet2(u, 1.0 / params_.heel_rise_s, 0.0));
+        moving = heel_rising = true;
+      }
+    }
+    if (moving) {
+      // Rolling: the contact's point on the sole and on the ground move
+      // together, so the foot point r sits at G + R (r - c).
       const JMat3 Rj = rot_z(Jet2(yaw)) * rot_y(pitch);
-      const Eigen::Vector3d toe = heel + R * Eigen::Vector3d(params_.foot_length_m, 0, 0);
-      const JVec3 rel{Jet2(r_point_foot.x() - params_.foot_length_m), Jet2(r_point_foot.y()), Jet2(r_point_foot.z())};
-      const JVec3 p = JVec3{Jet2(toe.x()), Jet2(toe.y()), Jet2(toe.z())} + Rj * rel;
+      const Jet2 cy = Jet2(std::cos(yaw)), sy = Jet2(std::sin(yaw));
+      const JVec3 ground{Jet2(heel.x()) + cy * contact_x, Jet2(heel.y()) + sy * contact_x, Jet2(heel.z())};
+      const JVec3 rel{Jet2(r_point_foot.x()) - contact_x, Jet2(r_point_foot.y()), Jet2(r_point_foot.z())};
+      const JVec3 p = ground + Rj * rel;
       set_moving_pose(p, Rj, R_foot_from_body, out);
+      // The truth's stance label: on the ground at rest, rolling included
+      // (it is the stance phase; its small motion is what the ZUPTs get
+      // wrong), the heel rise excluded (the push-off has begun).
+      out.still = !heel_rising;
       return out;
     }
     out.pos_m = heel + R * r_point_foot;
@@ -394,7 +452,8 @@ FootPose GaitPlan::pose(int foot, double t_s, const Eigen::Vector3d& r_point_foo
   const Jet2 h = smoothstep7(tau);
   const Jet2 bump = lobe(tau, 3, 3);
   const Jet2 pitch = m.toe_off_pitch_rad * lobe(tau, 3, 9) - m.heel_strike_pitch_rad * lobe(tau, 17, 3) +
-                     m.heel_rise_pitch_rad * (Jet2(1.0) - h);
+                     (m.heel_rise_pitch_rad + m.stance_roll_rad) * (Jet2(1.0) - h) +
+                     (m.landing_exit_rate_radps * m.duration_s) * exit_ramp(tau);
   const Jet2 roll = m.roll_rad * bump;
   const Jet2 yaw = Jet2(m.yaw_from_rad) + (m.yaw_to_rad - m.yaw_from_rad) * h;
   const JMat3 R = rot_z(yaw) * rot_y(pitch) * rot_x(roll);

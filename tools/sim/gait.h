@@ -66,6 +66,23 @@ struct GaitParams {
   // rise there is lost to the ZUPTs (see docs/simulator.md).
   double heel_rise_pitch_rad = 0.10;  // pitch reached when the motion starts (5.7 deg)
   double heel_rise_s = 0.15;          // how long before the motion it begins
+  // Mid-stance roll. Real feet that a detector holds still are not still:
+  // on the OpenShoe loops they pitch toe-down by a median 0.043 rad over the
+  // held part of each stance, at 0.13-0.16 rad/s throughout it
+  // (tools/compare-sim-real, docs/simulator.md). A rigid foot bearing weight
+  // can only turn about where it bears it, the centre of pressure, which
+  // travels from the heel to the forefoot through stance (Perry's heel,
+  // ankle and forefoot rockers; J. Perry, J. Burnfield, Gait Analysis, 2nd
+  // ed., 2010, ch. 4). So the foot turns toe-down by stance_roll_rad over
+  // the rest before each motion (its last stance_roll_max_s at most), about
+  // a contact that travels from the heel, where the landing leaves it (the
+  // motion ends turning about the heel: the same point keeps the velocity
+  // continuous), to the forefoot, which it reaches when the heel rise
+  // begins. The sole's curvature that would make this an exact roll (a few
+  // millimetres) is not modelled. 0 turns it off (the model before
+  // 2026-12-14, sixth session).
+  double stance_roll_rad = 0.043;
+  double stance_roll_max_s = 0.5;
   double motion_fraction = 1.12;    // foot motion time / step period
   double stair_step_period_s = 0.62;
   double step_jitter = 0.03;        // relative, per step (length and time)
@@ -78,12 +95,22 @@ struct FootMotion {
   double yaw_from_rad, yaw_to_rad;
   double clearance_m, toe_off_pitch_rad, heel_strike_pitch_rad, roll_rad;
   double heel_rise_pitch_rad = 0.0;  // reached at t_start_s (GaitParams)
+  double stance_roll_rad = 0.0;      // the mid-stance roll before this motion (GaitParams)
+  // Where the rest before this motion is no longer than stance_roll_max_s,
+  // the roll spans all of it and the previous motion lands already rolling
+  // at this rate (the roll's mean), so that the foot never stops between
+  // landing and heel rise, as real feet do not (docs/simulator.md).
+  double roll_entry_rate_radps = 0.0;
+  double landing_exit_rate_radps = 0.0;  // the next motion's roll_entry_rate
 };
 
 struct FootPose {
   Eigen::Vector3d pos_m, vel_mps, accel_mps2;  // of the IMU (or any point)
   Eigen::Matrix3d R_world_from_body;
   Eigen::Vector3d omega_b_radps;
+  // In stance: on the ground at rest, the mid-stance roll included (not
+  // exactly still then: the roll is what a ZUPT gets wrong), the heel rise
+  // and the motion excluded.
   bool still = true;
   double heel_strike_time_s = -1.0;  // of the motion in progress or just ended
 };

@@ -38,6 +38,9 @@ as CSV (docs/recording-format.md), plus OUT.json with every parameter drawn.
   --ideal               noise-free sensors: no noise, bias, scale, quantisation,
                         saturation, jitter or heel-strike transient
   --rate HZ             IMU sample rate (default: the scenario's, else 400)
+  --stance-roll-rad R   the foot's toe-down roll over each rest before the
+                        heel rise (default 0.043, the real loops' median;
+                        0: a stance that is still until the heel rise)
   --imu FILE            IMU parameter file (default tools/params/adis16470.params)
   --mag FILE            magnetometer parameter file (default tools/params/lis3mdl.params)
   --anomaly-uT LO HI    indoor anomaly peak range at the foot (default 5 20; 0 0: none)
@@ -80,6 +83,7 @@ int main(int argc, char** argv) {
   std::string mag_path = std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/lis3mdl.params";
   uint64_t seed = 1;
   bool ideal = false, quiet = false, heading_given = false;
+  double stance_roll_rad = GaitParams().stance_roll_rad;
   double rate_hz = 0.0, anomaly_lo = 5.0, anomaly_hi = 20.0, latitude_deg = 52.23, heading_deg = 0.0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -117,6 +121,9 @@ int main(int argc, char** argv) {
     } else if (a == "--heading-deg") {
       heading_deg = parse_double(next("--heading-deg"), "--heading-deg");
       heading_given = true;
+    } else if (a == "--stance-roll-rad") {
+      stance_roll_rad = parse_double(next("--stance-roll-rad"), "--stance-roll-rad");
+      if (stance_roll_rad < 0 || stance_roll_rad > 0.3) die("--stance-roll-rad must be in [0, 0.3] rad");
     } else if (a == "--quiet") {
       quiet = true;
     } else {
@@ -151,6 +158,7 @@ int main(int argc, char** argv) {
   const Eigen::Vector3d earth_rate_n = EarthModel::earth_rate_n_radps(lat);
 
   GaitParams gait;
+  gait.stance_roll_rad = stance_roll_rad;
   // The wearer's boot size (both boots alike): it places the forefoot the
   // heel rises about. The estimator knows only the boot design's nominal
   // figure (written to the sidecar below), so its rocker lever is off by the
@@ -300,6 +308,10 @@ int main(int argc, char** argv) {
   js["initial_heading_deg"] = heading_deg;
   js["latitude_deg"] = latitude_deg;
   js["gravity_mps2"] = g;
+  js["gait"] = {{"stance_roll_rad", gait.stance_roll_rad},
+                {"stance_roll_max_s", gait.stance_roll_max_s},
+                {"heel_rise_pitch_rad", gait.heel_rise_pitch_rad},
+                {"heel_rise_s", gait.heel_rise_s}};
   const Eigen::Vector3d p0 = 0.5 * (plan.rest_heel(0) + plan.rest_heel(1));
   Eigen::Vector3d p1 = p0;
   {
