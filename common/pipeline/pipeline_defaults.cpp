@@ -72,6 +72,7 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   b.apply_delay_samples = a.apply_delay_samples;
   b.fit.variant = a.fit.variant;
   b.fit.track_turns_about_vertical = a.fit.track_turns_about_vertical;
+  b.fit.still_sensor_turns = a.fit.still_sensor_turns;
   b.fit_in_step = a.fit_in_step;
   b.sensor_swing_fits = a.sensor_swing_fits;
   b.fused_both_feet = a.fused_both_feet;

@@ -134,7 +134,8 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   // elimination needs the sums below besides the centring sums; variant B
   // keeps its scalar constant (|e| with the hard iron calibrated out).
   const T kEarthRidge = T(1e-6);
-  const bool moving = seg.kind() == SegmentKind::kSensorMoving && config_.variant == FitVariant::kFieldMatching;
+  const bool moving = (seg.kind() == SegmentKind::kSensorMoving || config_.still_sensor_turns) &&
+                      config_.variant == FitVariant::kFieldMatching;
   // The moving-sensor sums are taken about the last pass's (e, o): the
   // ambient is ~50 uT against sub-uT residuals, and in float the reduced cost
   // would otherwise be lost in the cancellation of squares.
@@ -320,6 +321,13 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   out.rot_c_rad = rotvec_from_quat(Quat<T>(C_c).normalized());
   out.ambient_sensor_uT = N.ambient;
   out.ambient_nav_uT = N.ambient_nav;
+  if (moving && seg.kind() == SegmentKind::kSensorStill) {
+    for (int i = 0; i < n; ++i)
+      if (use[i]) {
+        out.ambient_sensor_uT += seg[i].C_nav_from_sensor.transpose() * N.ambient_nav;
+        break;
+      }
+  }
   T wsum = T(0);
   for (int i = 0; i < n; ++i) wsum += use[i] ? weight[i] * info[i] : T(0);
   // Weighted rms residual in units of each sample's sigma (1 when the model

@@ -130,6 +130,17 @@ struct RelPoseFitConfig {
   // straight59 20 seeds, chain mode: body 0.310 -> 0.276 m, height 0.179 ->
   // 0.150 m; fused and classical unchanged within 2 cm.
   bool track_turns_about_vertical = true;
+  // Step 3's ambient as step 4's, R_s,i' e + o (e the field in the
+  // navigation frame, o the hard iron, both eliminated), not one constant:
+  // the standing foot is never still, it rolls by ~0.04 rad through each
+  // stance (docs/simulator.md), and the 50 uT Earth field turns with the
+  // sensor by ~2 uT, which the constant took for magnet signal. Measured,
+  // straight59 20 seeds, paired against the constant (docs/relpose-fit.md):
+  // the feet's relative end error falls in every mode (fused 18 of 20
+  // walks, mean -2.3 mm; chain -5.0 mm), the body's end error does not move
+  // beyond its spread; ideal sensors, chain with step 4: 0.53 -> 0.07 m.
+  // Variant B keeps its scalar constant.
+  bool still_sensor_turns = true;
 };
 
 template <typename T>
@@ -138,8 +149,10 @@ struct RelPoseFitResult {
   Vec3<T> T_c_m = Vec3<T>::Zero();
   Vec3<T> rot_c_rad = Vec3<T>::Zero();  // C_c = exp([rot x])
   Eigen::Matrix<T, 6, 6> covariance = Eigen::Matrix<T, 6, 6>::Zero();  // [T_c; rot]
-  // Eliminated ambient: kSensorStill the constant c; kSensorMoving the hard
-  // iron o, with the field in the navigation frame in ambient_nav_uT.
+  // Eliminated ambient, sensor axes: kSensorStill the ambient at the
+  // segment's first sample (the constant c; with still_sensor_turns
+  // R_s,0' e + o); kSensorMoving the hard iron o. ambient_nav_uT: e, the
+  // field in the navigation frame, where the model has it.
   Vec3<T> ambient_sensor_uT = Vec3<T>::Zero();
   Vec3<T> ambient_nav_uT = Vec3<T>::Zero();
   T rms_uT = T(0);

@@ -185,13 +185,13 @@ TEST(MagnetCorrection, DonningFromTruthStartsTheFeetInTheirTruePose) {
 // A magnetometer reading is up to one IMU period older than the row it comes
 // with; the fit takes both feet's poses at the reading's own instant. On
 // ideal sensors the step-3 fits then explain the readings to the finite
-// magnet's error alone (measured: median rms 0.029 uT, against 0.112 uT with
-// the instant ignored; before the simulator's heel rise 0.01 against 0.08).
+// magnet's error alone (measured: median rms 0.012 uT, against 0.112 uT with
+// the instant ignored, since step 3's ambient turns with the sensor; with a
+// constant ambient 0.029 against 0.112 on the heel rise, and 0.38 against
+// 0.40 once the stance rolled: the sensor's turn under the Earth field hid
+// the timing; before the simulator's heel rise 0.01 against 0.08).
 TEST(MagnetCorrection, ReadingsAreFittedAtTheirOwnInstant) {
-  // Without the mid-stance roll: the standing sensor's turn under the Earth
-  // field (~2 uT over a stance, not in the fit's constant ambient) leaves
-  // residuals of 0.38 uT that hide the timing's 0.2 (measured).
-  const std::string out = testing::simulate("straight59", 2357, "--ideal --anomaly-uT 0 0 --stance-roll-rad 0");
+  const std::string out = testing::simulate("straight59", 2357, "--ideal --anomaly-uT 0 0");
   rec::Recording r;
   std::string err;
   ASSERT_TRUE(rec::load_recording(out, r, err)) << err;
@@ -210,6 +210,7 @@ TEST(MagnetCorrection, ReadingsAreFittedAtTheirOwnInstant) {
   const double timed = median_rms(r);
   r.feet[1].has_mag_time = false;
   const double untimed = median_rms(r);
+  std::printf("step-3 fits, median rms: timed %.3f uT, untimed %.3f uT\n", timed, untimed);
   EXPECT_LT(timed, 0.5 * untimed) << "timed " << timed << " uT, untimed " << untimed << " uT";
 }
 

@@ -296,6 +296,66 @@ SensorSwing make_sensor_swing(sim::Rng& rng, const Vector3d& err_T, const Vector
   return sw;
 }
 
+// Step 3 with a standing foot that is not still: the magnetometer boot rolls
+// toe-down by 0.04 rad through the segment (the real feet's median a stance,
+// docs/simulator.md), its attitude tracked (the gyro sees the roll), so the
+// Earth field turns in sensor axes by ~2 uT while the hard iron does not.
+// The turning ambient (RelPoseFitConfig::still_sensor_turns, the default)
+// recovers the relative pose; one constant takes the Earth field's turn for
+// magnet signal. Same swings, same seed, both models.
+TEST(RelPoseFit, StepThreeAmbientTurnsWithARollingSensor) {
+  sim::CylinderMagnet cyl;
+  cyl.build();
+  const Vector3d earth(2.0, 19.0, -46.2), hard_iron(12.0, -30.0, 8.0);
+  const Vector3d sensor(0.0, 0.0, 0.07);
+  auto run = [&](bool turns, double roll_rad) {
+    sim::Rng rng(777);
+    RelPoseFitConfig<double> cfg;
+    cfg.still_sensor_turns = turns;
+    const RelPoseFit<double> fit(cfg, nominal_magnet());
+    std::vector<double> err;
+    for (int trial = 0; trial < 20; ++trial) {
+      const Vector3d eT(rng.normal(0.03), rng.normal(0.03), rng.normal(0.02));
+      const double eyaw = rng.normal(0.03);
+      const double lateral = -rng.uniform(0.15, 0.25);
+      const double heading = rng.uniform(-M_PI, M_PI);
+      SegmentBuffer<double> seg(SegmentKind::kSensorStill);
+      const int n = 90;
+      Vector3d p0 = Vector3d::Zero();
+      for (int i = 0; i < n; ++i) {
+        const double u = double(i) / (n - 1);
+        // The sensor foot pitches about its own lateral axis (C2 ramp).
+        const Matrix3d C_s = rot(Vector3d(0, 0, heading)) * rot(Vector3d(0, roll_rad * u * u * (3 - 2 * u), 0));
+        const Vector3d p_true(-0.45 + 0.9 * u, lateral, 0.05 + 0.08 * std::sin(M_PI * u));
+        const Matrix3d C_m = rot(Vector3d(0, 0.6 * std::sin(2 * M_PI * u), 1.2)) * rot(Vector3d(M_PI / 2, 0, 0));
+        if (i == 0) p0 = p_true;
+        RelPoseSample<double> smp;
+        smp.sensor_pos_n_m = sensor;
+        smp.C_nav_from_sensor = C_s;
+        smp.magnet_pos_n_m = p0 + eT + rot(Vector3d(0, 0, eyaw)) * (p_true - p0);
+        smp.C_nav_from_magnet = rot(Vector3d(0, 0, eyaw)) * C_m;
+        smp.field_uT = C_s.transpose() * (C_m * cyl.field_uT(C_m.transpose() * (sensor - p_true))) +
+                       C_s.transpose() * earth + hard_iron +
+                       Vector3d(rng.normal(0.4), rng.normal(0.4), rng.normal(0.4));
+        seg.push(smp);
+      }
+      const auto res = fit.fit(seg);
+      err.push_back(res.status == FitStatus::kOk ? (res.T_c_m + eT).norm() : 1.0);
+    }
+    std::sort(err.begin(), err.end());
+    return err[err.size() / 2];
+  };
+  const double turning = run(true, 0.04), constant = run(false, 0.04);
+  const double turning_still = run(true, 0.0), constant_still = run(false, 0.0);
+  std::printf("rolling sensor, T_c error median: turning ambient %.4f m, constant %.4f m; "
+              "still sensor: %.4f m, %.4f m\n", turning, constant, turning_still, constant_still);
+  EXPECT_LT(turning, 0.005);
+  EXPECT_LT(turning, 0.5 * constant);
+  // On a truly still sensor the two models agree (e is then not determined:
+  // the ridge gives it to the hard iron, which is the constant).
+  EXPECT_NEAR(turning_still, constant_still, 0.001);
+}
+
 TEST(RelPoseFit, Step4RecoversTheSensorFootsErrorInTheEarthField) {
   sim::Rng rng(4242);
   const RelPoseFit<double> fit(RelPoseFitConfig<double>(), nominal_magnet());

@@ -56,7 +56,9 @@ error against its truth columns.
                       step 4 also turns the foot), share_heading (1: patent's
                       fits turn both feet, each by its share of the heading
                       error, not the corrected foot alone), track_yaw (0: the
-                      fit's rigid track model), donning_from_truth (1: the
+                      fit's rigid track model), still_ambient_turns (0: step 3's
+                      ambient one constant, not turning with the sensor),
+                      donning_from_truth (1: the
                       feet's relative start pose from the truth, as classical
                       is scored, not the donning guess),
                       forefoot_lever_x/y/z (the rocker ZUPT's lever from the

@@ -277,7 +277,7 @@ const std::vector<std::string>& param_names() {
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
       "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "fit_variant",
       "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks",
-      "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "donning_from_truth",
+      "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "still_ambient_turns", "donning_from_truth",
       "forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z", "rocker", "rocker_flat_rate"};
   return names;
 }
@@ -324,6 +324,8 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         cfg.relpose.patent_step4_yaw = value != 0.0;
       } else if (name == "track_yaw") {
         cfg.relpose.fit.track_turns_about_vertical = value != 0.0;
+      } else if (name == "still_ambient_turns") {
+        cfg.relpose.fit.still_sensor_turns = value != 0.0;
       } else if (name == "donning_from_truth") {
         // Applied in evaluate(): it needs the recording's truth.
       } else if (name == "share_heading") {
