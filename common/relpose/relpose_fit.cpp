@@ -136,6 +136,22 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   const T kEarthRidge = T(1e-6);
   const bool moving = (seg.kind() == SegmentKind::kSensorMoving || config_.still_sensor_turns) &&
                       config_.variant == FitVariant::kFieldMatching;
+  // Step 3's turning ambient is written c + (R_s,i - R_s,0)' e, c the
+  // ambient at the first sample used: the same model as R_s,i' e + o, but
+  // its e block is built from the small differences D_i = R_s,i - R_s,0,
+  // not as the near-cancellation of wsum I against the o block's share,
+  // which in float for a sensor that barely turns left a pivot of a few
+  // epsilons (the review of 2026-12-14 found garbage fits with rms 0 there).
+  // Step 4 keeps D_i = R_s,i (R_ref zero): (e; o).
+  Mat3<T> R_ref = Mat3<T>::Zero();
+  const bool about_ref = moving && seg.kind() == SegmentKind::kSensorStill;
+  if (about_ref) {
+    for (int i = 0; i < n; ++i)
+      if (use[i]) {
+        R_ref = seg[i].C_nav_from_sensor;
+        break;
+      }
+  }
   // The moving-sensor sums are taken about the last pass's (e, o): the
   // ambient is ~50 uT against sub-uT residuals, and in float the reduced cost
   // would otherwise be lost in the cancellation of squares.
@@ -158,10 +174,11 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     Jac Jsum = Jac::Zero();
     Vec3<T> rsum = Vec3<T>::Zero();
     T wsum = T(0), rr = T(0);
-    Mat3<T> Rsum = Mat3<T>::Zero();  // sum w R_s            (moving only)
-    Jac RJsum = Jac::Zero();  // sum w R_s J
+    Mat3<T> Rsum = Mat3<T>::Zero();  // sum w D              (moving only; D = R_s - R_ref)
+    Mat3<T> DDsum = Mat3<T>::Zero();  // sum w D D'
+    Jac RJsum = Jac::Zero();  // sum w D J
     const Mat3<T> Rz = heading_turn(config_.track_turns_about_vertical ? rv.z() : T(0));
-    Vec3<T> Rrsum = Vec3<T>::Zero();  // sum w R_s r
+    Vec3<T> Rrsum = Vec3<T>::Zero();  // sum w D r
     N.ok = true;
     N.ambient_nav.setZero();
     N.beta.setZero();
@@ -192,7 +209,8 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
         r = Vec3<T>(e, T(0), T(0));
       }
       res[i] = r;
-      if (moving) r -= seg[i].C_nav_from_sensor.transpose() * beta0.template head<3>() + beta0.template tail<3>();
+      if (moving)
+        r -= (seg[i].C_nav_from_sensor - R_ref).transpose() * beta0.template head<3>() + beta0.template tail<3>();
       const T w = weight[i] * info[i];
       JtJ.noalias() += w * J.transpose().lazyProduct(J);
       Jtr.noalias() += w * J.transpose().lazyProduct(r);
@@ -201,16 +219,18 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       rr += w * r.squaredNorm();
       wsum += w;
       if (moving) {
-        const Mat3<T>& Rs = seg[i].C_nav_from_sensor;
-        Rsum += w * Rs;
-        RJsum.noalias() += w * Rs.lazyProduct(J);
-        Rrsum.noalias() += w * Rs.lazyProduct(r);
+        const Mat3<T> D = seg[i].C_nav_from_sensor - R_ref;
+        Rsum += w * D;
+        if (about_ref) DDsum.noalias() += w * D.lazyProduct(D.transpose());
+        RJsum.noalias() += w * D.lazyProduct(J);
+        Rrsum.noalias() += w * D.lazyProduct(r);
       }
     }
     if (moving) {
       // Reduced normal equations: with M = sum w A'A, K = sum w A'J,
-      // a = sum w A'r (A'A = [I R_s; R_s' I]), r taken about beta0:
-      // H = J'WJ - K' M^-1 K, g = J'Wr - K' M^-1 a, (e; o) = beta0 + M^-1 a.
+      // a = sum w A'r (A_i = [D_i' I], A'A = [D D'  D; D'  I]; step 4's
+      // D D' = R_s R_s' = I), r taken about beta0:
+      // H = J'WJ - K' M^-1 K, g = J'Wr - K' M^-1 a, beta = beta0 + M^-1 a.
       // A swing turns the foot mostly about one axis, along which e and o
       // cannot be told apart: a ridge of kEarthRidge on e gives that share
       // to o. Larger ridges bias the rotation where the axis wanders (on a
@@ -218,7 +238,8 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       // swing about one fixed axis still solves in float at 1e-6 and 1e-8.
       const T rho = kEarthRidge * wsum;
       Mat6 M;
-      M.template block<3, 3>(0, 0) = Mat3<T>::Identity() * (wsum + rho);
+      M.template block<3, 3>(0, 0) =
+          about_ref ? Mat3<T>(DDsum + Mat3<T>::Identity() * rho) : Mat3<T>(Mat3<T>::Identity() * (wsum + rho));
       M.template block<3, 3>(0, 3) = Rsum;
       M.template block<3, 3>(3, 0) = Rsum.transpose();
       M.template block<3, 3>(3, 3) = Mat3<T>::Identity() * wsum;
@@ -267,7 +288,7 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
     for (int i = 0; i < n; ++i) {
       if (!use[i]) continue;
       Vec3<T> c = Nw.ambient;
-      if (moving) c += seg[i].C_nav_from_sensor.transpose() * Nw.ambient_nav;
+      if (moving) c += (seg[i].C_nav_from_sensor - R_ref).transpose() * Nw.ambient_nav;
       const T e = (res[i] - c).norm() * std::sqrt(info[i]) / config_.noise_uT;
       weight[i] = e <= k ? T(1) : k / e;
     }
@@ -321,13 +342,6 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
   out.rot_c_rad = rotvec_from_quat(Quat<T>(C_c).normalized());
   out.ambient_sensor_uT = N.ambient;
   out.ambient_nav_uT = N.ambient_nav;
-  if (moving && seg.kind() == SegmentKind::kSensorStill) {
-    for (int i = 0; i < n; ++i)
-      if (use[i]) {
-        out.ambient_sensor_uT += seg[i].C_nav_from_sensor.transpose() * N.ambient_nav;
-        break;
-      }
-  }
   T wsum = T(0);
   for (int i = 0; i < n; ++i) wsum += use[i] ? weight[i] * info[i] : T(0);
   // Weighted rms residual in units of each sample's sigma (1 when the model

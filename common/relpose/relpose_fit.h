@@ -131,15 +131,16 @@ struct RelPoseFitConfig {
   // 0.150 m; fused and classical unchanged within 2 cm.
   bool track_turns_about_vertical = true;
   // Step 3's ambient as step 4's, R_s,i' e + o (e the field in the
-  // navigation frame, o the hard iron, both eliminated), not one constant:
-  // the standing foot is never still, it rolls by ~0.04 rad through each
-  // stance (docs/simulator.md), and the 50 uT Earth field turns with the
-  // sensor by ~2 uT, which the constant took for magnet signal. Measured,
-  // straight59 20 seeds, paired against the constant (docs/relpose-fit.md):
-  // the feet's relative end error falls in every mode (fused 18 of 20
-  // walks, mean -2.3 mm; chain -5.0 mm), the body's end error does not move
-  // beyond its spread; ideal sensors, chain with step 4: 0.53 -> 0.07 m.
-  // Variant B keeps its scalar constant.
+  // navigation frame, o the hard iron, both eliminated; written as
+  // c + (R_s,i - R_s,0)' e, c the ambient at the first sample, for float),
+  // not one constant: the standing foot is never still, it rolls by ~0.04
+  // rad through each stance (docs/simulator.md), and the 50 uT Earth field
+  // turns with the sensor by ~2 uT, which the constant took for magnet
+  // signal. Measured, straight59 20 seeds, paired against the constant
+  // (docs/relpose-fit.md): the feet's relative end error falls in every
+  // mode (fused 19 of 20 walks, mean -2.4 mm; chain -4.9 mm), the body's
+  // end error does not move beyond its spread; ideal sensors, chain: 0.53
+  // -> 0.08 m. Variant B keeps its scalar constant.
   bool still_sensor_turns = true;
 };
 

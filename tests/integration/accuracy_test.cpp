@@ -119,12 +119,11 @@ TEST(MagnetCorrection, RelativePoseOfTheFeetIsHeld) {
 // fit finds is the track's; on real ones mostly the accelerometer bias's.)
 TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
   for (int seed : {8675, 309}) {
-    // Without the mid-stance roll: with it the standing sensor turns by
-    // ~0.04 rad under the Earth field during each step-3 fit, which the
-    // fit's constant ambient does not model, and on these ideal walks the
-    // chain lost its precision (seed 8675: patent with step 4 0.006 ->
-    // 0.49 m, chain 0.007 -> 0.53 m; docs/relpose-fit.md). Measured on
-    // realistic walks in the accuracy runs; this test is about the chain.
+    // Without the mid-stance roll. With it the ideal chain measures 0.077
+    // and 0.083 m here (seeds 8675, 309; classical 0.146, 0.178) and its
+    // mean height 0.21-0.23 m against classical's 0.01-0.02 (open,
+    // docs/relpose-fit.md); before step 3's ambient turned with the sensor
+    // it was 0.53 m. This test is about the chain on a still stance.
     const std::string out = testing::simulate("straight59", seed, "--ideal --anomaly-uT 0 0 --stance-roll-rad 0");
     rec::Recording r;
     std::string err;

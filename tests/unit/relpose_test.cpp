@@ -308,18 +308,30 @@ TEST(RelPoseFit, StepThreeAmbientTurnsWithARollingSensor) {
   cyl.build();
   const Vector3d earth(2.0, 19.0, -46.2), hard_iron(12.0, -30.0, 8.0);
   const Vector3d sensor(0.0, 0.0, 0.07);
+  const DipoleField<double> magnet_d = nominal_magnet();
+  const DipoleField<float> magnet_f(magnet_d.moment().cast<float>(), Eigen::Vector3f::Zero());
+  struct Outcome {
+    double median_err_d = 0, median_err_f = 0;  // T_c error, m (1 m for a rejected fit)
+    int ok_d = 0, ok_f = 0;
+    double worst_float_gap_m = 0;               // |T_c float - T_c double| where both are ok
+  };
   auto run = [&](bool turns, double roll_rad) {
     sim::Rng rng(777);
     RelPoseFitConfig<double> cfg;
     cfg.still_sensor_turns = turns;
-    const RelPoseFit<double> fit(cfg, nominal_magnet());
-    std::vector<double> err;
-    for (int trial = 0; trial < 20; ++trial) {
+    RelPoseFitConfig<float> cfg_f;
+    cfg_f.still_sensor_turns = turns;
+    const RelPoseFit<double> fit(cfg, magnet_d);
+    const RelPoseFit<float> fit_f(cfg_f, magnet_f);
+    std::vector<double> err, err_f;
+    Outcome o;
+    for (int trial = 0; trial < 40; ++trial) {
       const Vector3d eT(rng.normal(0.03), rng.normal(0.03), rng.normal(0.02));
       const double eyaw = rng.normal(0.03);
       const double lateral = -rng.uniform(0.15, 0.25);
       const double heading = rng.uniform(-M_PI, M_PI);
       SegmentBuffer<double> seg(SegmentKind::kSensorStill);
+      SegmentBuffer<float> seg_f(SegmentKind::kSensorStill);
       const int n = 90;
       Vector3d p0 = Vector3d::Zero();
       for (int i = 0; i < n; ++i) {
@@ -338,22 +350,52 @@ TEST(RelPoseFit, StepThreeAmbientTurnsWithARollingSensor) {
                        C_s.transpose() * earth + hard_iron +
                        Vector3d(rng.normal(0.4), rng.normal(0.4), rng.normal(0.4));
         seg.push(smp);
+        RelPoseSample<float> sf;
+        sf.sensor_pos_n_m = smp.sensor_pos_n_m.cast<float>();
+        sf.C_nav_from_sensor = smp.C_nav_from_sensor.cast<float>();
+        sf.magnet_pos_n_m = smp.magnet_pos_n_m.cast<float>();
+        sf.C_nav_from_magnet = smp.C_nav_from_magnet.cast<float>();
+        sf.field_uT = smp.field_uT.cast<float>();
+        seg_f.push(sf);
       }
       const auto res = fit.fit(seg);
-      err.push_back(res.status == FitStatus::kOk ? (res.T_c_m + eT).norm() : 1.0);
+      const auto res_f = fit_f.fit(seg_f);
+      const bool ok = res.status == FitStatus::kOk, ok_f = res_f.status == FitStatus::kOk;
+      o.ok_d += ok;
+      o.ok_f += ok_f;
+      err.push_back(ok ? (res.T_c_m + eT).norm() : 1.0);
+      err_f.push_back(ok_f ? (res_f.T_c_m.cast<double>() + eT).norm() : 1.0);
+      if (ok && ok_f)
+        o.worst_float_gap_m = std::max(o.worst_float_gap_m, (res_f.T_c_m.cast<double>() - res.T_c_m).norm());
     }
     std::sort(err.begin(), err.end());
-    return err[err.size() / 2];
+    std::sort(err_f.begin(), err_f.end());
+    o.median_err_d = err[err.size() / 2];
+    o.median_err_f = err_f[err_f.size() / 2];
+    return o;
   };
-  const double turning = run(true, 0.04), constant = run(false, 0.04);
-  const double turning_still = run(true, 0.0), constant_still = run(false, 0.0);
-  std::printf("rolling sensor, T_c error median: turning ambient %.4f m, constant %.4f m; "
-              "still sensor: %.4f m, %.4f m\n", turning, constant, turning_still, constant_still);
-  EXPECT_LT(turning, 0.005);
-  EXPECT_LT(turning, 0.5 * constant);
+  const Outcome turning = run(true, 0.04), constant = run(false, 0.04);
+  const Outcome turning_still = run(true, 0.0), constant_still = run(false, 0.0);
+  std::printf("rolling sensor, T_c error median: turning ambient %.4f m (float %.4f), constant %.4f m; "
+              "still sensor: %.4f m, %.4f m; fits ok (double/float) turning %d/%d, still %d/%d of 40; "
+              "float against double, worst %.2e m rolling, %.2e m still\n",
+              turning.median_err_d, turning.median_err_f, constant.median_err_d, turning_still.median_err_d,
+              constant_still.median_err_d, turning.ok_d, turning.ok_f, turning_still.ok_d, turning_still.ok_f,
+              turning.worst_float_gap_m, turning_still.worst_float_gap_m);
+  EXPECT_LT(turning.median_err_d, 0.005);
+  EXPECT_LT(turning.median_err_d, 0.5 * constant.median_err_d);
   // On a truly still sensor the two models agree (e is then not determined:
   // the ridge gives it to the hard iron, which is the constant).
-  EXPECT_NEAR(turning_still, constant_still, 0.001);
+  EXPECT_NEAR(turning_still.median_err_d, constant_still.median_err_d, 0.001);
+  // In float, as on the MCU, the same fits pass and land where double's do.
+  // The first form of this model (e and o with the e block as wsum I less
+  // the o block's share) left a pivot of a few float epsilons for a sensor
+  // that barely turns: 10 of 300 such fits failed in float, and some passed
+  // with rms 0 and T_c 5-10 cm off (found by review, 2026-12-14).
+  for (const Outcome* o : {&turning, &turning_still}) {
+    EXPECT_EQ(o->ok_f, o->ok_d);
+    EXPECT_LT(o->worst_float_gap_m, 1e-3);
+  }
 }
 
 TEST(RelPoseFit, Step4RecoversTheSensorFootsErrorInTheEarthField) {
