@@ -209,8 +209,11 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
         r = Vec3<T>(e, T(0), T(0));
       }
       res[i] = r;
-      if (moving)
-        r -= (seg[i].C_nav_from_sensor - R_ref).transpose() * beta0.template head<3>() + beta0.template tail<3>();
+      Mat3<T> D;  // R_s,i - R_ref (moving only)
+      if (moving) {
+        D = seg[i].C_nav_from_sensor - R_ref;
+        r -= D.transpose() * beta0.template head<3>() + beta0.template tail<3>();
+      }
       const T w = weight[i] * info[i];
       JtJ.noalias() += w * J.transpose().lazyProduct(J);
       Jtr.noalias() += w * J.transpose().lazyProduct(r);
@@ -219,7 +222,6 @@ RelPoseFitResult<T> RelPoseFit<T>::fit(const SegmentBuffer<T>& seg, const Vec3<T
       rr += w * r.squaredNorm();
       wsum += w;
       if (moving) {
-        const Mat3<T> D = seg[i].C_nav_from_sensor - R_ref;
         Rsum += w * D;
         if (about_ref) DDsum.noalias() += w * D.lazyProduct(D.transpose());
         RJsum.noalias() += w * D.lazyProduct(J);

@@ -73,6 +73,19 @@ DipoleField<double> nominal_magnet() {
   sim::CylinderMagnet cyl;
   return DipoleField<double>(Vector3d(0, 0, cyl.moment_Am2()), Vector3d::Zero());
 }
+DipoleField<float> nominal_magnet_float() {
+  return DipoleField<float>(nominal_magnet().moment().cast<float>(), Eigen::Vector3f::Zero());
+}
+// The same sample as the MCU holds it.
+RelPoseSample<float> to_float(const RelPoseSample<double>& s) {
+  RelPoseSample<float> t;
+  t.sensor_pos_n_m = s.sensor_pos_n_m.cast<float>();
+  t.C_nav_from_sensor = s.C_nav_from_sensor.cast<float>();
+  t.magnet_pos_n_m = s.magnet_pos_n_m.cast<float>();
+  t.C_nav_from_magnet = s.C_nav_from_magnet.cast<float>();
+  t.field_uT = s.field_uT.cast<float>();
+  return t;
+}
 
 // Central differences of predict(T0 + dT, exp(dth) C0) against its
 // Jacobian; `predict` takes the heading increment dth_z as its last
@@ -235,19 +248,9 @@ TEST(RelPoseFit, FloatMatchesDouble) {
   sim::Rng rng(8);
   const Swing sw = make_swing(rng, Vector3d(0.02, -0.01, 0.01), Vector3d(0.01, 0.02, -0.02), -0.2, 0.4);
   const RelPoseFit<double> fd(RelPoseFitConfig<double>(), nominal_magnet());
-  const RelPoseFit<float> ff(RelPoseFitConfig<float>(),
-                             DipoleField<float>(nominal_magnet().moment().cast<float>(), Eigen::Vector3f::Zero()));
+  const RelPoseFit<float> ff(RelPoseFitConfig<float>(), nominal_magnet_float());
   SegmentBuffer<float> sf;
-  for (int i = 0; i < sw.estimated.size(); ++i) {
-    const auto& s = sw.estimated[i];
-    RelPoseSample<float> t;
-    t.sensor_pos_n_m = s.sensor_pos_n_m.cast<float>();
-    t.C_nav_from_sensor = s.C_nav_from_sensor.cast<float>();
-    t.magnet_pos_n_m = s.magnet_pos_n_m.cast<float>();
-    t.C_nav_from_magnet = s.C_nav_from_magnet.cast<float>();
-    t.field_uT = s.field_uT.cast<float>();
-    sf.push(t);
-  }
+  for (int i = 0; i < sw.estimated.size(); ++i) sf.push(to_float(sw.estimated[i]));
   const auto rd = fd.fit(sw.estimated);
   const auto rf = ff.fit(sf);
   ASSERT_EQ(rd.status, FitStatus::kOk);
@@ -309,7 +312,7 @@ TEST(RelPoseFit, StepThreeAmbientTurnsWithARollingSensor) {
   const Vector3d earth(2.0, 19.0, -46.2), hard_iron(12.0, -30.0, 8.0);
   const Vector3d sensor(0.0, 0.0, 0.07);
   const DipoleField<double> magnet_d = nominal_magnet();
-  const DipoleField<float> magnet_f(magnet_d.moment().cast<float>(), Eigen::Vector3f::Zero());
+  const DipoleField<float> magnet_f = nominal_magnet_float();
   struct Outcome {
     double median_err_d = 0, median_err_f = 0;  // T_c error, m (1 m for a rejected fit)
     int ok_d = 0, ok_f = 0;
@@ -350,13 +353,7 @@ TEST(RelPoseFit, StepThreeAmbientTurnsWithARollingSensor) {
                        C_s.transpose() * earth + hard_iron +
                        Vector3d(rng.normal(0.4), rng.normal(0.4), rng.normal(0.4));
         seg.push(smp);
-        RelPoseSample<float> sf;
-        sf.sensor_pos_n_m = smp.sensor_pos_n_m.cast<float>();
-        sf.C_nav_from_sensor = smp.C_nav_from_sensor.cast<float>();
-        sf.magnet_pos_n_m = smp.magnet_pos_n_m.cast<float>();
-        sf.C_nav_from_magnet = smp.C_nav_from_magnet.cast<float>();
-        sf.field_uT = smp.field_uT.cast<float>();
-        seg_f.push(sf);
+        seg_f.push(to_float(smp));
       }
       const auto res = fit.fit(seg);
       const auto res_f = fit_f.fit(seg_f);
