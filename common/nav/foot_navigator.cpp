@@ -11,7 +11,7 @@ FootNavigator<T>::FootNavigator(const FootNavConfig<T>& config)
       detector_(config.detector),
       segmenter_(config.stance),
       filter_(config.noise),
-      delay_(config.detector_centered ? (detector_.config().window - 1) / 2 : 0) {}
+      delay_(config.detector_centered ? (detector_.span() - 1) / 2 : 0) {}
 
 template <typename T>
 Quat<T> FootNavigator<T>::level_attitude(const Vec3<T>& f_b) {

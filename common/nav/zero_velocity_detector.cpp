@@ -11,6 +11,9 @@ ZeroVelocityDetector<T>::ZeroVelocityDetector(const DetectorConfig<T>& config)
   if (config_.window > kMaxWindow) config_.window = kMaxWindow;
   if (config_.adapt_blocks < 1) config_.adapt_blocks = 1;
   if (config_.adapt_blocks > kAdaptBlocks) config_.adapt_blocks = kAdaptBlocks;
+  if (config_.fast_window != 0 && config_.fast_window < config_.window) config_.fast_window = config_.window;
+  if (config_.fast_window > kMaxWindow) config_.fast_window = kMaxWindow;
+  span_ = config_.fast_window > config_.window ? config_.fast_window : config_.window;
   reset();
 }
 
@@ -68,23 +71,34 @@ template <typename T>
 bool ZeroVelocityDetector<T>::push(const ImuSample<T>& sample) {
   accel_[head_] = sample.accel_b_mps2;
   gyro_[head_] = sample.gyro_b_radps;
-  head_ = (head_ + 1) % config_.window;
-  if (count_ < config_.window) ++count_;
-  if (count_ < config_.window) {
+  head_ = (head_ + 1) % kMaxWindow;
+  if (count_ < span_) ++count_;
+  if (count_ < span_) {
     statistic_ = std::numeric_limits<T>::infinity();
     return false;
   }
-  statistic_ = compute();
-  if (config_.adaptive) adapt(statistic_, sample.time_us);
+  // The short window sits centred in the span.
+  const T still_stat = compute(config_.window, (span_ - 1) / 2 - (config_.window - 1) / 2);
+  if (config_.fast_window == 0) {
+    statistic_ = still_stat;
+    if (config_.adaptive) adapt(statistic_, sample.time_us);
+    return statistic_ < threshold_;
+  }
+  const T fast_stat = compute(config_.fast_window, (span_ - 1) / 2 - (config_.fast_window - 1) / 2);
+  if (config_.adaptive) adapt(fast_stat, sample.time_us);
+  statistic_ = threshold_ > config_.threshold ? fast_stat : still_stat;
   return statistic_ < threshold_;
 }
 
 template <typename T>
-T ZeroVelocityDetector<T>::compute() const {
-  const int n = config_.window;
+T ZeroVelocityDetector<T>::compute(int n, int back) const {
+  // Ring index of the window's k-th sample (oldest first); head_ is the
+  // slot after the newest, and back + n <= span_ <= kMaxWindow.
+  const int first = head_ - back - n + kMaxWindow;
+  auto at = [first](int k) { return (first + k) % kMaxWindow; };
   const T inv_n = T(1) / T(n);
   Vec3<T> a_mean = Vec3<T>::Zero();
-  for (int k = 0; k < n; ++k) a_mean += accel_[k];
+  for (int k = 0; k < n; ++k) a_mean += accel_[at(k)];
   a_mean *= inv_n;
 
   T sum = T(0);
@@ -95,16 +109,16 @@ T ZeroVelocityDetector<T>::compute() const {
       const T wa = T(1) / (config_.sigma_accel_mps2 * config_.sigma_accel_mps2);
       const T wg = T(1) / (config_.sigma_gyro_radps * config_.sigma_gyro_radps);
       for (int k = 0; k < n; ++k) {
-        sum += wa * (accel_[k] - config_.gravity_mps2 * g_dir).squaredNorm() +
-               wg * gyro_[k].squaredNorm();
+        sum += wa * (accel_[at(k)] - config_.gravity_mps2 * g_dir).squaredNorm() +
+               wg * gyro_[at(k)].squaredNorm();
       }
       break;
     }
     case DetectorKind::kAred:
-      for (int k = 0; k < n; ++k) sum += gyro_[k].squaredNorm();
+      for (int k = 0; k < n; ++k) sum += gyro_[at(k)].squaredNorm();
       break;
     case DetectorKind::kAmvd:
-      for (int k = 0; k < n; ++k) sum += (accel_[k] - a_mean).squaredNorm();
+      for (int k = 0; k < n; ++k) sum += (accel_[at(k)] - a_mean).squaredNorm();
       break;
   }
   return sum * inv_n;

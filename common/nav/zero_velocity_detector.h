@@ -4,10 +4,12 @@
 //     T = 1/W sum_k ( |a_k - g a_mean/|a_mean||^2 / sigma_a^2 + |w_k|^2 / sigma_g^2 )
 //   ARED (angular rate energy): T = 1/W sum_k |w_k|^2            [rad^2/s^2]
 //   AMVD (acceleration moving variance): T = 1/W sum_k |a_k - a_mean|^2 [m^2/s^4]
-// The foot is still when T < threshold. The window ends at the newest sample;
-// optionally the threshold follows the gait (below).
-// FootNavigator applies the decision to the window's centre (delaying its
-// output by (W-1)/2 samples), or to the newest sample with a trailing window.
+// The foot is still when T < threshold. The window ends at the newest sample
+// (with a fast-gait window, the longer window does and the short one is
+// centred in it); optionally the threshold follows the gait (below).
+// FootNavigator applies the decision to the windows' centre (delaying its
+// output by (span()-1)/2 samples), or to the newest sample with a trailing
+// window.
 #pragma once
 
 #include <cstdint>
@@ -54,6 +56,15 @@ struct DetectorConfig {
   T adapt_margin = T(10);
   T adapt_max_threshold = T(1e8);
   int adapt_blocks = 3;  // 1..kAdaptBlocks
+  // Fast-gait window (samples, 0 = none). The adaptation follows the minima
+  // of the statistic over this longer window, and while the threshold is
+  // raised that statistic decides; at the base threshold the short window
+  // decides. Both are centred on the same sample. A fast stance is a rolling
+  // foot whose rate wobbles: over ~15 ms the statistic crosses the raised
+  // threshold inside the stance and the minimum stance drops the pieces; over
+  // ~30 ms it is one valley (docs/navigation.md, "Fast-gait window"). Calm
+  // stances keep the short window's sharper edges.
+  int fast_window = 0;  // 0 or window..kMaxWindow
 };
 
 template <typename T>
@@ -66,6 +77,9 @@ class ZeroVelocityDetector {
 
   // Adds a sample; returns true when the window is full and the foot is still.
   bool push(const ImuSample<T>& sample);
+  // Samples a decision looks at, max(window, fast_window): both windows are
+  // centred on the same sample, (span() - 1) / 2 before the newest.
+  int span() const { return span_; }
   // The statistic after the last push (infinity until the window is full).
   T statistic() const { return statistic_; }
   // The threshold the last push compared with (config().threshold unless
@@ -75,7 +89,8 @@ class ZeroVelocityDetector {
   void reset();
 
  private:
-  T compute() const;
+  // The statistic over n samples ending `back` samples before the newest.
+  T compute(int n, int back) const;
   void adapt(T statistic, int64_t time_us);
 
   DetectorConfig<T> config_;
@@ -83,6 +98,7 @@ class ZeroVelocityDetector {
   Vec3<T> gyro_[kMaxWindow];
   int head_ = 0;
   int count_ = 0;
+  int span_ = 1;
   T statistic_;
   T threshold_;
   // Gait adaptation: the current block and the minima of the last fast ones.

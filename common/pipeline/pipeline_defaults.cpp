@@ -22,6 +22,11 @@ PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_r
     // 2017-11-27 session, median ARMSE 1.14 m -> 0.17 m, worst trial
     // 5.8 m -> 0.45 m; the normal-gait recordings and the simulator do not move.
     f.detector.adaptive = true;
+    // While the threshold is raised, a ~30 ms window decides (docs/navigation.md,
+    // "Fast-gait window"): a rolling foot's rate wobbles within its short
+    // stance, and the longer average makes its valley one valley.
+    long wf = std::lround(0.03 * rate_hz);
+    f.detector.fast_window = static_cast<int>(wf < f.detector.window ? f.detector.window : (wf > 31 ? 31 : wf));
     f.stance.min_stance_us = 40000;
     f.align_us = 1000000;
   }
@@ -46,6 +51,7 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
     b.detector.adaptive = a.detector.adaptive;
     b.detector.adapt_block_us = a.detector.adapt_block_us;
     b.detector.adapt_blocks = a.detector.adapt_blocks;
+    b.detector.fast_window = a.detector.fast_window;
     b.detector.adapt_margin = T(a.detector.adapt_margin);
     b.detector.adapt_max_threshold = T(a.detector.adapt_max_threshold);
     b.stance = a.stance;

@@ -9,7 +9,7 @@
 
 namespace magstride {
 
-// SHOE detector with a centred ~12.5 ms window, WGS-84 gravity and the
+// SHOE detector with a centred ~12.5 ms window (~30 ms in fast gait), WGS-84 gravity and the
 // vertical Earth rate at latitude_rad, 40 ms minimum stance, 1 s alignment.
 PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_rad);
 

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -158,6 +159,116 @@ TEST(ZeroVelocityDetector, AdaptiveThresholdFollowsAFastGaitAndComesBack) {
   swing.accel_b_mps2 = Eigen::Vector3d(6, 0, 12);
   for (int k = 0; k < 3; ++k) swing.time_us += 5000, adaptive.push(swing);
   EXPECT_FALSE(adaptive.push(swing));
+}
+
+
+// The fast-gait window (DetectorConfig::fast_window). A rolling foot's rate
+// wobbles within its short stance (here at 33 Hz, +/-70 %): over the 15 ms
+// window the statistic crosses the raised threshold within the stance, and the
+// 40 ms minimum stance keeps only its last run; over 30 ms, centred on the
+// same sample, the stance is one valley (measured: 21 against 54 stance
+// samples in 3 strides). In calm gait the threshold stays at the base and the
+// short window decides, sample for sample as without a fast window (later by
+// the longer centring's one sample).
+struct Phases {
+  int stances = 0, still = 0;
+};
+// Sample j of a 0.75 s stride at 200 Hz: a 0.15 s stance whose rate has its
+// minimum stance_radps at mid-stance and wobbles, then the swing.
+ImuSample<double> wobbly_gait_sample(int j, double stance_radps, int64_t t_us) {
+  ImuSample<double> m;
+  m.time_us = t_us;
+  double rate;
+  if (j < 30) {
+    const double x = std::abs(j - 15) / 15.0;
+    rate = stance_radps * (1.0 + 2.0 * x * x) * (1.0 + 0.7 * std::sin(M_PI * j / 3.0 + 0.7));
+  } else {
+    rate = 8.0 * std::sin(M_PI * (j - 30) / 120.0) + 2.0;
+  }
+  m.gyro_b_radps = Eigen::Vector3d(0.1 * rate, rate, 0.05 * rate);
+  m.accel_b_mps2 = Eigen::Vector3d(0, 0, 9.81) + (j < 30 ? Eigen::Vector3d::Zero() : Eigen::Vector3d(6, 0, 3));
+  return m;
+}
+Phases run_wobbly_gait(ZeroVelocityDetector<double>& det, int strides, double stance_radps, int64_t& t_us) {
+  Phases p;
+  StanceSegmenter seg(StanceSegmenterConfig{40000});
+  for (int s = 0; s < strides; ++s) {
+    for (int j = 0; j < 150; ++j, t_us += 5000) {
+      const bool still = det.push(wobbly_gait_sample(j, stance_radps, t_us));
+      const bool late = s >= strides - 3;
+      if (seg.update(still, t_us) == StanceEvent::kStanceStart && late) ++p.stances;
+      if (late && seg.in_stance()) ++p.still;
+    }
+  }
+  return p;
+}
+// The adaptive detector at 200 Hz with a 15 ms window, without and with a
+// 30 ms fast-gait window.
+struct DetectorPair {
+  DetectorConfig<double> cfg;
+  ZeroVelocityDetector<double> short_only, with_fast;
+  static DetectorConfig<double> config(int fast_window) {
+    DetectorConfig<double> c;
+    c.gravity_mps2 = 9.81;
+    c.window = 3;
+    c.adaptive = true;
+    c.fast_window = fast_window;
+    return c;
+  }
+  DetectorPair() : cfg(config(6)), short_only(config(0)), with_fast(config(6)) {}
+};
+
+TEST(ZeroVelocityDetector, FastWindowMakesAWobblingFastStanceOneStance) {
+  DetectorPair d;
+  EXPECT_EQ(d.short_only.span(), 3);
+  EXPECT_EQ(d.with_fast.span(), 6);
+  int64_t t0 = 0, t1 = 0;
+  const Phases a = run_wobbly_gait(d.short_only, 8, 0.3, t0);
+  const Phases b = run_wobbly_gait(d.with_fast, 8, 0.3, t1);
+  EXPECT_GT(d.with_fast.threshold(), 2.0 * d.cfg.threshold);
+  EXPECT_EQ(b.stances, 3) << "short window alone: " << a.stances;
+  EXPECT_GT(b.still, a.still + 20) << "short window alone: " << a.still;
+  // With the threshold raised, the decision is the 30 ms statistic itself
+  // (the same as a plain 6-sample detector's on the same samples), not the
+  // short one against a threshold learnt from the long one (that mix, on the
+  // PyShoe Vicon set: worst trial 0.45 m against 0.34).
+  DetectorConfig<double> plain_long = DetectorPair::config(0);
+  plain_long.window = 6;
+  plain_long.adaptive = false;
+  ZeroVelocityDetector<double> ref(plain_long);
+  int compared = 0;
+  for (int j = 0; j < 300; ++j, t1 += 5000) {
+    const ImuSample<double> m = wobbly_gait_sample(j % 150, 0.3, t1);
+    const bool still = d.with_fast.push(m);
+    ref.push(m);
+    if (j < 6) continue;
+    ASSERT_GT(d.with_fast.threshold(), d.cfg.threshold) << j;
+    EXPECT_DOUBLE_EQ(d.with_fast.statistic(), ref.statistic()) << j;
+    EXPECT_EQ(still, ref.statistic() < d.with_fast.threshold()) << j;
+    ++compared;
+  }
+  EXPECT_EQ(compared, 294);
+}
+
+TEST(ZeroVelocityDetector, FastWindowLeavesCalmGaitToTheShortWindow) {
+  DetectorPair d;
+  // Calm, wobbly stances: 0.03 rad/s at mid-stance.
+  std::vector<bool> a, b;
+  int64_t t = 0;
+  for (int k = 0; k < 1500; ++k, t += 5000) {
+    const ImuSample<double> m = wobbly_gait_sample(k % 150, 0.03, t);
+    a.push_back(d.short_only.push(m));
+    b.push_back(d.with_fast.push(m));
+    EXPECT_EQ(d.with_fast.threshold(), d.cfg.threshold) << k;
+  }
+  // The same centre sample: (6 - 1) / 2 - (3 - 1) / 2 = 1 sample later
+  // (from the first full 6-sample span on).
+  int still = 0;
+  for (size_t k = 6; k < a.size(); ++k) {
+    EXPECT_EQ(b[k], a[k - 1]) << k;
+    still += a[k - 1];
+  }
+  EXPECT_GT(still, 200);
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 #include <vector>
 
+#include "common/pipeline/pipeline_defaults.h"
 #include "host/recording/recording.h"
 #include "tools/eval/evaluation.h"
 
@@ -86,11 +87,10 @@ int main(int argc, char** argv) {
     for (const auto& rc : recs) {
       double rate = 1.0 / std::max(1e-6, double(rc.time_us[1] - rc.time_us[0]) * 1e-6);
       const PipelineConfig<double> cd = eval::default_config(eval::EvalOptions(), std::min(rate, 1000.0));
-      PipelineConfig<float> cfg;
-      for (int f = 0; f < kFootCount; ++f) {
-        cfg.foot_present[f] = rc.feet[f].present;
-        cfg.foot[f].detector.window = cd.foot[f].detector.window;
-      }
+      // The evaluation's own configuration (adaptive detector, its fast-gait
+      // window), in the firmware's float.
+      PipelineConfig<float> cfg = cast_config<float>(cd);
+      for (int f = 0; f < kFootCount; ++f) cfg.foot_present[f] = rc.feet[f].present;
       NavPipeline<float> nav(cfg);
       PipelineInput<float> in;
       for (size_t k = 0; k < rc.rows; ++k) {

@@ -46,6 +46,9 @@ error against its truth columns.
                       spread up to which its mean is the gyro bias)
                       adaptive (0/1: gait-adaptive detector threshold)
                       adapt_margin adapt_max adapt_block_s adapt_blocks
+                      window_s (detector window in seconds, as --window)
+                      fast_window_s (the adaptive detector's fast-gait window,
+                      s; 0: none)
                       centered (0/1: trailing detector window)
                       fit_delay_samples (the firmware's deferred fit: the
                       correction lands this many samples after the stance end)

@@ -276,7 +276,7 @@ const std::vector<std::string>& param_names() {
       "accel_noise", "gyro_noise", "accel_bias_rw", "gyro_bias_rw", "zupt_sigma", "zaru_sigma",
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
       "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "fit_variant",
-      "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks",
+      "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks", "window_s", "fast_window_s",
       "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "still_ambient_turns", "donning_from_truth",
       "forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z", "rocker", "rocker_flat_rate"};
   return names;
@@ -312,6 +312,12 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         f.detector.adaptive = value != 0.0;
       } else if (name == "adapt_block_s") {
         f.detector.adapt_block_us = int64_t(std::llround(value * 1e6));
+      } else if (name == "window_s") {
+        const long w = std::lround(value * rate_hz);
+        f.detector.window = static_cast<int>(w < 3 ? 3 : (w > 31 ? 31 : w));
+      } else if (name == "fast_window_s") {
+        const long w = std::lround(value * rate_hz);
+        f.detector.fast_window = value <= 0.0 ? 0 : static_cast<int>(w > 31 ? 31 : w);
       } else if (name == "adapt_blocks") {
         f.detector.adapt_blocks = static_cast<int>(value);
       } else if (name == "zaru") {
