@@ -76,6 +76,7 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   b.initial_pos_sigma_m = T(a.initial_pos_sigma_m);
   b.initial_yaw_sigma_rad = T(a.initial_yaw_sigma_rad);
   b.apply_delay_samples = a.apply_delay_samples;
+  b.search_delay_factor = a.search_delay_factor;
   b.fit.variant = a.fit.variant;
   b.fit.track_turns_about_vertical = a.fit.track_turns_about_vertical;
   b.fit.still_sensor_turns = a.fit.still_sensor_turns;

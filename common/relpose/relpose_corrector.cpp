@@ -331,7 +331,7 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
     pending_cursor_ = pending_search_ ? take_search_cursor() : 0;
     pending_anchor_m_ = anchor_m_;
     pending_heading_reach_m_ = heading_reach_m(magnet_pos_m(left), anchor_m_);
-    due_in_ = config_.apply_delay_samples;
+    due_in_ = config_.apply_delay_samples * (pending_search_ && config_.search_delay_factor > 1 ? config_.search_delay_factor : 1);
     handoff_.store(kQueued, std::memory_order_release);
     if (config_.fit_in_step) run_pending_fit();
     return ran;

@@ -79,8 +79,9 @@ struct RelPoseConfig {
   // one full fit, which must pass as any fit does; corrections up to
   // steps*step (or the largest turn's move, if more) + max_correction_m
   // allowed. A searched segment costs at most 2 + starts x
-  // coarse/iterations full fits: with 2 starts of 3 iterations, 3 fits, which
-  // the CPU budget (25 % at 400 Hz) holds (docs/firmware.md).
+  // coarse/iterations full fits: with 2 starts of 3 iterations, ~3.1 fits,
+  // which the CPU budget (25 % at 400 Hz) holds because their correction
+  // lands search_delay_factor times later (docs/firmware.md).
   T search_step_m = T(0.2);
   int search_steps = 4;
   int search_cross_steps = 2;  // the same across the travel
@@ -120,6 +121,12 @@ struct RelPoseConfig {
   bool patent_share_heading = false;
   // 0: fit and apply at the stance end, in the step. > 0: see "Scheduling".
   int apply_delay_samples = 0;
+  // A searched segment's fit (~3 fits' work, above) is applied this many
+  // times apply_delay_samples after its stance end, so that its share of the
+  // CPU stays that of one fit (docs/firmware.md, budgets). Step 4 is not run
+  // while searching, so the next segment to fit ends a stride later, after
+  // the delay (3 x 80 samples at 400 Hz: 0.6 s; a fast stride is 0.75 s).
+  int search_delay_factor = 3;
   bool fit_in_step = true;  // with a delay: run the fit inside step() anyway
   RelPoseFitConfig<T> fit;
 };

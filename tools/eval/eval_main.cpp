@@ -52,6 +52,8 @@ error against its truth columns.
                       centered (0/1: trailing detector window)
                       fit_delay_samples (the firmware's deferred fit: the
                       correction lands this many samples after the stance end)
+                      search_delay_factor (a searched segment's correction
+                      lands this many times later; default 3)
                       fit_variant (0: A field matching, 1: B geomagnetic residual),
                       step4 (1: also fit while the magnet foot stands, METHOD.md
                       step 4), both_feet (fused: 1 both feet share a correction,

@@ -275,7 +275,7 @@ const std::vector<std::string>& param_names() {
   static const std::vector<std::string> names = {
       "accel_noise", "gyro_noise", "accel_bias_rw", "gyro_bias_rw", "zupt_sigma", "zaru_sigma",
       "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
-      "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "fit_variant",
+      "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "search_delay_factor", "fit_variant",
       "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks", "window_s", "fast_window_s",
       "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "still_ambient_turns", "donning_from_truth",
       "forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z", "rocker", "rocker_flat_rate"};
@@ -326,6 +326,8 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         f.detector_centered = value != 0.0;
       } else if (name == "fit_delay_samples") {
         cfg.relpose.apply_delay_samples = static_cast<int>(value);
+      } else if (name == "search_delay_factor") {
+        cfg.relpose.search_delay_factor = static_cast<int>(value);
       } else if (name == "patent_step4_yaw") {
         cfg.relpose.patent_step4_yaw = value != 0.0;
       } else if (name == "track_yaw") {
