@@ -4,11 +4,20 @@
 
 namespace magstride {
 
+namespace {
+template <typename T>
+DetectorConfig<T> centred_detector_config(const FootNavConfig<T>& config) {
+  DetectorConfig<T> d = config.detector;
+  d.centred = config.detector_centered;
+  return d;
+}
+}  // namespace
+
 template <typename T>
 FootNavigator<T>::FootNavigator(const FootNavConfig<T>& config)
     : config_(config),
       strapdown_(config.strapdown),
-      detector_(config.detector),
+      detector_(centred_detector_config(config)),
       segmenter_(config.stance),
       filter_(config.noise),
       delay_(config.detector_centered ? (detector_.span() - 1) / 2 : 0) {}

@@ -47,9 +47,10 @@ struct FootNavConfig {
   // rotation-free (OpenShoe loops: 0.4 % without, several % with).
   bool zero_rate_update = false;
   // Centred detector window (OpenShoe's convention): the still decision for a
-  // sample uses (W-1)/2 samples after it, so the output lags the input by that
-  // many samples (5 ms at 400 Hz, W=5). A trailing window has no lag but
-  // applies ZUPTs to the first, slow samples of heel-off.
+  // sample uses (span-1)/2 samples after it, so the output lags the input by
+  // that many samples (span = the longer of the detector's windows: 5 samples,
+  // 12.5 ms, at 400 Hz with the 30 ms fast-gait window). A trailing window has
+  // no lag but applies ZUPTs to the first, slow samples of heel-off.
   bool detector_centered = true;
   // Rocker ZUPT. A foot the detector calls still is not always still: in
   // terminal stance the heel rises while the foot still bears weight, the

@@ -11,6 +11,7 @@ ZeroVelocityDetector<T>::ZeroVelocityDetector(const DetectorConfig<T>& config)
   if (config_.window > kMaxWindow) config_.window = kMaxWindow;
   if (config_.adapt_blocks < 1) config_.adapt_blocks = 1;
   if (config_.adapt_blocks > kAdaptBlocks) config_.adapt_blocks = kAdaptBlocks;
+  if (!config_.adaptive) config_.fast_window = 0;  // it would only add delay
   if (config_.fast_window != 0 && config_.fast_window < config_.window) config_.fast_window = config_.window;
   if (config_.fast_window > kMaxWindow) config_.fast_window = kMaxWindow;
   span_ = config_.fast_window > config_.window ? config_.fast_window : config_.window;
@@ -77,14 +78,15 @@ bool ZeroVelocityDetector<T>::push(const ImuSample<T>& sample) {
     statistic_ = std::numeric_limits<T>::infinity();
     return false;
   }
-  // The short window sits centred in the span.
-  const T still_stat = compute(config_.window, (span_ - 1) / 2 - (config_.window - 1) / 2);
+  // Centred: the short window sits centred in the span; trailing: both end
+  // at the newest sample.
+  const T still_stat = compute(config_.window, config_.centred ? (span_ - 1) / 2 - (config_.window - 1) / 2 : 0);
   if (config_.fast_window == 0) {
     statistic_ = still_stat;
     if (config_.adaptive) adapt(statistic_, sample.time_us);
     return statistic_ < threshold_;
   }
-  const T fast_stat = compute(config_.fast_window, (span_ - 1) / 2 - (config_.fast_window - 1) / 2);
+  const T fast_stat = compute(config_.fast_window, 0);  // the span itself
   if (config_.adaptive) adapt(fast_stat, sample.time_us);
   statistic_ = threshold_ > config_.threshold ? fast_stat : still_stat;
   return statistic_ < threshold_;

@@ -1,15 +1,16 @@
-// Zero-velocity (stance) detectors over a trailing window of W samples.
+// Zero-velocity (stance) detectors over a window of W samples (and, in fast
+// gait, a longer one).
 //
 //   SHOE (GLRT, Skog et al. 2010):
 //     T = 1/W sum_k ( |a_k - g a_mean/|a_mean||^2 / sigma_a^2 + |w_k|^2 / sigma_g^2 )
 //   ARED (angular rate energy): T = 1/W sum_k |w_k|^2            [rad^2/s^2]
 //   AMVD (acceleration moving variance): T = 1/W sum_k |a_k - a_mean|^2 [m^2/s^4]
 // The foot is still when T < threshold. The window ends at the newest sample
-// (with a fast-gait window, the longer window does and the short one is
-// centred in it); optionally the threshold follows the gait (below).
-// FootNavigator applies the decision to the windows' centre (delaying its
-// output by (span()-1)/2 samples), or to the newest sample with a trailing
-// window.
+// (with a fast-gait window and `centred`, the longer window does and the
+// short one is centred in it; trailing, both end there); optionally the
+// threshold follows the gait (below). FootNavigator applies the decision to
+// the windows' centre (delaying its output by (span()-1)/2 samples), or to
+// the newest sample with trailing windows.
 #pragma once
 
 #include <cstdint>
@@ -64,7 +65,11 @@ struct DetectorConfig {
   // threshold inside the stance and the minimum stance drops the pieces; over
   // ~30 ms it is one valley (docs/navigation.md, "Fast-gait window"). Calm
   // stances keep the short window's sharper edges.
-  int fast_window = 0;  // 0 or window..kMaxWindow
+  int fast_window = 0;  // 0 or window..kMaxWindow; unused unless adaptive
+  // Whether the decision is about the windows' centre (FootNavigator's
+  // detector_centered sets it): the short window is then centred in the
+  // span; otherwise both windows end at the newest sample.
+  bool centred = true;
 };
 
 template <typename T>

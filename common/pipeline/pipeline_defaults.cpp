@@ -52,6 +52,7 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
     b.detector.adapt_block_us = a.detector.adapt_block_us;
     b.detector.adapt_blocks = a.detector.adapt_blocks;
     b.detector.fast_window = a.detector.fast_window;
+    b.detector.centred = a.detector.centred;
     b.detector.adapt_margin = T(a.detector.adapt_margin);
     b.detector.adapt_max_threshold = T(a.detector.adapt_max_threshold);
     b.stance = a.stance;

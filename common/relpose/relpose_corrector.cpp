@@ -299,24 +299,18 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
   if (oL.event == StanceEvent::kStanceEnd && ended == &segment_) swing_segment_.clear();
   if (config_.apply_delay_samples > 0) {
     bool ran = false;
-    if (due_in_ > 0 && --due_in_ == 0) {
-      due_in_ = -1;
-      if (handoff_.load(std::memory_order_acquire) == kDone) {
-        // The error the fit measured is the one at the stance end: the
-        // lever of its rotation is where the foot was then (the foot's own
-        // drift over the delay is small next to the fit's uncertainty).
-        lever_left_m_ = pending_left_pos_m_;
-        lever_right_m_ = pending_right_pos_m_;
-        finish(left, right, pending_.kind(), pending_result_, pending_search_, pending_heading_reach_m_, result);
-        ran = true;
-      } else {
-        ++counters_.late;  // still running: its buffer frees when it is done
-      }
-    }
+    if (due_in_ > 0 && --due_in_ == 0) ran = land_pending(left, right, result);
     if (due_in_ < 0 && handoff_.load(std::memory_order_acquire) == kDone) {
       handoff_.store(kIdle, std::memory_order_release);  // a late result, dropped
     }
     if (!ended) return ran;
+    // A searched fit's correction waits longer (search_delay_factor), but not
+    // past the next segment's end, which would otherwise be dropped as busy
+    // (at a lower sample rate or a running stride): it lands here if done.
+    if (due_in_ > 0 && pending_search_) {
+      ran = land_pending(left, right, result);
+      if (ran) handoff_.store(kIdle, std::memory_order_release);
+    }
     if (handoff_.load(std::memory_order_acquire) != kIdle || due_in_ > 0) {
       ++counters_.busy;
       ended->clear();
@@ -420,6 +414,24 @@ bool RelPoseCorrector<T>::run_pending_fit() {
   if (handoff_.load(std::memory_order_acquire) != kQueued) return false;
   pending_result_ = run_fit(pending_, pending_search_, pending_cursor_, pending_anchor_m_);
   handoff_.store(kDone, std::memory_order_release);
+  return true;
+}
+
+template <typename T>
+bool RelPoseCorrector<T>::land_pending(FootNavigator<T>& left, FootNavigator<T>& right,
+                                       RelPoseFitResult<T>* result) {
+  due_in_ = -1;
+  if (handoff_.load(std::memory_order_acquire) != kDone) {
+    ++counters_.late;  // still running: its buffer frees when it is done
+    return false;
+  }
+  // The error the fit measured is the one at the stance end: the lever of
+  // its rotation is where the foot was then (the foot's own drift since is
+  // not in the fit: over the plain delay, 0.2 s, small next to the fit's
+  // uncertainty; a searched segment's may land a step later).
+  lever_left_m_ = pending_left_pos_m_;
+  lever_right_m_ = pending_right_pos_m_;
+  finish(left, right, pending_.kind(), pending_result_, pending_search_, pending_heading_reach_m_, result);
   return true;
 }
 

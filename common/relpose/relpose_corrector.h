@@ -33,7 +33,8 @@
 // copy into a second buffer), the fit runs wherever the caller chooses
 // (run_pending_fit(): a lower-priority context on the MCU; inside the step
 // when fit_in_step, offline), and its correction is applied exactly
-// apply_delay_samples steps after the stance end. The result is therefore the
+// apply_delay_samples steps after the stance end (a searched segment's:
+// search_delay_factor times that, or at the next segment's end if sooner). The result is therefore the
 // same wherever and however fast the fit ran, as long as it finished in time;
 // a fit that did not is dropped and counted (late), never applied late.
 #pragma once
@@ -213,6 +214,9 @@ class RelPoseCorrector {
   // foot where the correction is measured (the stance end).
   void finish(FootNavigator<T>& left, FootNavigator<T>& right, SegmentKind kind, const RelPoseFitResult<T>& r,
               bool searched, T heading_reach, RelPoseFitResult<T>* result);
+  // The deferred fit's apply step: its correction lands if the fit is done
+  // (true), else it is counted late. Either way nothing is due any more.
+  bool land_pending(FootNavigator<T>& left, FootNavigator<T>& right, RelPoseFitResult<T>* result);
   // The fit's correction as a move of the corrected foot (at lever_left_m_ or
   // lever_right_m_ by kind).
   Vec3<T> correction_move(SegmentKind kind, const RelPoseFitResult<T>& r) const;

@@ -188,10 +188,10 @@ TEST(FaultInjection, AStuckSensorIsFlagged) {
         if (k == 8000) r.imu[1].set_stuck(true);
         if (k == 8012) r.imu[1].set_stuck(false);  // 30 ms frozen
       },
-      // Seeds 1-300 (2026-12-14, seventh session): median 3.5 mm, 90 %
-      // within 34 mm, 99 % within 0.16 m, worst 0.26 m (seed 271; a 0.25 m
-      // bound failed it): 30 ms of frozen readings in a swing cost what the
-      // swing's integration then misses.
+      // Seeds 1-1000 (2026-12-14, seventh session): median 3.4 mm, 99 %
+      // within 0.11 m, worst 0.26 m (seed 271; a 0.25 m bound failed it):
+      // 30 ms of frozen readings in a swing cost what the swing's
+      // integration then misses.
       0.4f);
   EXPECT_TRUE(o.flags & kFaultStuckSensor);
 }
@@ -243,20 +243,23 @@ TEST(FaultInjection, RemoteImuLostForOneSecondIsFlaggedAndTheMagnetFootRecovers)
   // of the three outages re-acquired.
   if (baseline().fits.applied == 0) GTEST_SKIP() << "the clean run never locked (docs/firmware.md)";
   int recovered = 0;
-  for (size_t start : {size_t(9000), size_t(12000), size_t(15500)}) {
-    const Outcome o = run([start](size_t k, SilEmulators& r) {
+  const auto outage_at = [](size_t start) {
+    return [start](size_t k, SilEmulators& r) {
       if (k == start) r.imu[0].set_link(false);
       if (k == start + 400) r.imu[0].set_link(true);
-    });
+    };
+  };
+  for (size_t start : {size_t(9000), size_t(12000), size_t(15500)}) {
+    const Outcome o = run(outage_at(start));
     EXPECT_TRUE(o.flags & kFaultImuLeft);
     EXPECT_TRUE(o.aligned[0] && o.aligned[1]);
     EXPECT_TRUE(o.end[0].allFinite() && o.end[1].allFinite());
     // The right foot never lost its IMU: it must not be dragged along. It
     // takes its share of fused corrections, so of a wrong lock's too: over
-    // 900 outages (seeds 1-300) it ends 3.9 cm from the clean run (median),
-    // 0.20 m at the 99th percentile, worst 0.42 m, where the left foot was
-    // 3.8 m off (a 0.3 m bound failed 3 of those 900). Taking the left
-    // foot's place or its reset would move it by metres.
+    // 2,973 outages (seeds 1-1000, the ones that locked) it ends 3.7 cm from
+    // the clean run (median), 0.19 m at the 99th percentile, worst 0.42 m,
+    // where the left foot was 3.8 m off (a 0.3 m bound failed 3 of them).
+    // Taking the left foot's place or its reset would move it by metres.
     EXPECT_LT(end_shift(o, 1), 0.6f);
     std::printf("remote IMU lost 1 s at sample %zu: left foot ends %.3f m from the clean run, right %.3f m; "
                 "fits %u applied %u (clean %u), searched %u, busy %u (clean %u)\n",
@@ -270,6 +273,13 @@ TEST(FaultInjection, RemoteImuLostForOneSecondIsFlaggedAndTheMagnetFootRecovers)
     if (end_shift(o, 0) < 0.3f) ++recovered;
   }
   EXPECT_GE(recovered, 1);
+  // A searched correction held past the next stance end (10 x 80 samples,
+  // 2 s, where a stride is ~1.1 s) lands at that end instead, so it still
+  // drops no segment.
+  const Outcome held = run(outage_at(9000), false, [](PipelineConfig<float>& c) { c.relpose.search_delay_factor = 10; });
+  std::printf("searched corrections held 10x: fits applied %u, searched %u, busy %u (clean %u), late %u\n",
+              held.fits.applied, held.fits.searched, held.fits.busy, baseline().fits.busy, held.fits.late);
+  EXPECT_LE(held.fits.busy, baseline().fits.busy);
 }
 
 }  // namespace

@@ -271,5 +271,35 @@ TEST(ZeroVelocityDetector, FastWindowLeavesCalmGaitToTheShortWindow) {
   EXPECT_GT(still, 200);
 }
 
+TEST(ZeroVelocityDetector, TrailingWindowsBothEndAtTheNewestSample) {
+  // Trailing (FootNavigator::detector_centered false: no delay), the short
+  // window must end at the newest sample with a fast window too: a foot that
+  // starts to move is not still from its first moving sample on.
+  DetectorConfig<double> c = DetectorPair::config(0);
+  c.window = 5;
+  c.centred = false;
+  ZeroVelocityDetector<double> plain(c);
+  c.fast_window = 12;
+  ZeroVelocityDetector<double> with_fast(c);
+  EXPECT_EQ(with_fast.span(), 12);
+  ImuSample<double> m;
+  m.accel_b_mps2 = Eigen::Vector3d(0, 0, 9.81);
+  for (int k = 0; k < 40; ++k) {
+    m.time_us = 5000 * k;
+    if (k == 20) m.gyro_b_radps = Eigen::Vector3d(0, 3.0, 0);
+    const bool p = plain.push(m), f = with_fast.push(m);
+    if (k >= 12) {
+      EXPECT_EQ(f, p) << k;
+    }
+    if (k >= 20) {
+      EXPECT_FALSE(f) << k;
+    }
+  }
+  // Not adaptive: the fast window is not used and adds no span.
+  DetectorConfig<double> fixed = DetectorPair::config(6);
+  fixed.adaptive = false;
+  EXPECT_EQ(ZeroVelocityDetector<double>(fixed).span(), 3);
+}
+
 }  // namespace
 }  // namespace magstride
