@@ -97,48 +97,55 @@ TEST(Simulator, GaitIsPlausibleAndMixedRouteCloses) {
 // its derivatives: noise-free readings integrated from the walk's first still
 // sample (a 4 s stand, then the walk: 8 s in all), with no ZUPT at all,
 // follow the truth through landings, rolling rests, heel rises and swings.
+// With --heel-rise-exit-factor 2 (the heel rise handing its rate on to the
+// push-off, docs/simulator.md) the same: 7.5 and 17 mm.
 TEST(Simulator, StanceRollIntegratesBackToTheTruth) {
-  rec::Recording r;
-  std::string err;
-  ASSERT_TRUE(rec::load_recording(simulate("straight59", 4711, "--ideal --anomaly-uT 0 0"), r, err)) << err;
-  const double g = r.sidecar["gravity_mps2"].get<double>();
-  const double lat = r.sidecar["latitude_deg"].get<double>() * M_PI / 180.0;
-  ASSERT_GT(r.sidecar["gait"]["stance_roll_rad"].get<double>(), 0.0);
-  for (int f = 0; f < 2; ++f) {
-    const auto& fd = r.feet[f];
-    StrapdownConfig<double> sc;
-    sc.gravity_mps2 = g;
-    sc.earth_rate_n_radps = EarthModel::earth_rate_n_radps(lat);
-    Strapdown<double> sd(sc);
-    NavState<double> st;
-    st.pos_n_m = fd.gt_pos_m[0];
-    st.vel_n_mps.setZero();
-    st.q_nav_from_body = fd.gt_q_world_from_body[0];
-    ASSERT_TRUE(fd.gt_stance[0]);
-    double worst = 0.0, worst_att = 0.0;
-    size_t rests_rolled = 0;
-    const size_t n = std::min<size_t>(r.rows, size_t(8.0 / (double(r.time_us[1] - r.time_us[0]) * 1e-6)));
-    for (size_t k = 1; k < n; ++k) {
-      ImuSample<double> a, b;
-      a.accel_b_mps2 = fd.accel_mps2[k - 1];
-      a.gyro_b_radps = fd.gyro_radps[k - 1];
-      b.accel_b_mps2 = fd.accel_mps2[k];
-      b.gyro_b_radps = fd.gyro_radps[k];
-      sd.propagate(st, a, b, double(r.time_us[k] - r.time_us[k - 1]) * 1e-6);
-      worst = std::max(worst, (st.pos_n_m - fd.gt_pos_m[k]).norm());
-      worst_att = std::max(worst_att, Eigen::AngleAxisd(st.q_nav_from_body.conjugate() * fd.gt_q_world_from_body[k]).angle());
-      rests_rolled += fd.gt_stance[k] && fd.gyro_radps[k].norm() > 0.01;
+  for (const char* extra : {"", " --heel-rise-exit-factor 2"}) {
+    SCOPED_TRACE(extra);
+    rec::Recording r;
+    std::string err;
+    ASSERT_TRUE(rec::load_recording(simulate("straight59", 4711, std::string("--ideal --anomaly-uT 0 0") + extra), r, err))
+        << err;
+    const double g = r.sidecar["gravity_mps2"].get<double>();
+    const double lat = r.sidecar["latitude_deg"].get<double>() * M_PI / 180.0;
+    ASSERT_GT(r.sidecar["gait"]["stance_roll_rad"].get<double>(), 0.0);
+    for (int f = 0; f < 2; ++f) {
+      const auto& fd = r.feet[f];
+      StrapdownConfig<double> sc;
+      sc.gravity_mps2 = g;
+      sc.earth_rate_n_radps = EarthModel::earth_rate_n_radps(lat);
+      Strapdown<double> sd(sc);
+      NavState<double> st;
+      st.pos_n_m = fd.gt_pos_m[0];
+      st.vel_n_mps.setZero();
+      st.q_nav_from_body = fd.gt_q_world_from_body[0];
+      ASSERT_TRUE(fd.gt_stance[0]);
+      double worst = 0.0, worst_att = 0.0;
+      size_t rests_rolled = 0;
+      const size_t n = std::min<size_t>(r.rows, size_t(8.0 / (double(r.time_us[1] - r.time_us[0]) * 1e-6)));
+      for (size_t k = 1; k < n; ++k) {
+        ImuSample<double> a, b;
+        a.accel_b_mps2 = fd.accel_mps2[k - 1];
+        a.gyro_b_radps = fd.gyro_radps[k - 1];
+        b.accel_b_mps2 = fd.accel_mps2[k];
+        b.gyro_b_radps = fd.gyro_radps[k];
+        sd.propagate(st, a, b, double(r.time_us[k] - r.time_us[k - 1]) * 1e-6);
+        worst = std::max(worst, (st.pos_n_m - fd.gt_pos_m[k]).norm());
+        worst_att = std::max(worst_att, Eigen::AngleAxisd(st.q_nav_from_body.conjugate() * fd.gt_q_world_from_body[k]).angle());
+        rests_rolled += fd.gt_stance[k] && fd.gyro_radps[k].norm() > 0.01;
+      }
+      EXPECT_GT(rests_rolled, 100u) << "foot " << f << ": no slow, rolling rest in the first 8 s";
+      // Pure strapdown through 4 s of swings drifts by itself (the 400 Hz
+      // scheme's error on 3-10 rad/s swings): worst 7 and 15 mm on this walk
+      // (at 7.5 s the right foot is 12.4 mm off, 12.6 without the roll; the
+      // attitude 3e-5 rad). The roll's first version, whose contact started at
+      // mid-foot while the landing turned about the heel (a 1.7 cm/s velocity
+      // step at every landing), gave 55-97 mm here.
+      EXPECT_LT(worst, 0.025) << "foot " << f;
+      EXPECT_LT(worst_att, 1e-3) << "foot " << f;
+      std::printf("foot %d%s: worst position %.4f m, attitude %.2e rad over the first 8 s\n", f, extra, worst,
+                  worst_att);
     }
-    EXPECT_GT(rests_rolled, 100u) << "foot " << f << ": no slow, rolling rest in the first 8 s";
-    // Pure strapdown through 4 s of swings drifts by itself (the 400 Hz
-    // scheme's error on 3-10 rad/s swings): worst 7 and 15 mm on this walk
-    // (at 7.5 s the right foot is 12.4 mm off, 12.6 without the roll; the
-    // attitude 3e-5 rad). The roll's first version, whose contact started at
-    // mid-foot while the landing turned about the heel (a 1.7 cm/s velocity
-    // step at every landing), gave 55-97 mm here.
-    EXPECT_LT(worst, 0.025) << "foot " << f;
-    EXPECT_LT(worst_att, 1e-3) << "foot " << f;
-    std::printf("foot %d: worst position %.4f m, attitude %.2e rad over the first 8 s\n", f, worst, worst_att);
   }
 }
 

@@ -50,6 +50,9 @@ Jet2 exit_ramp(Jet2 tau) {
   const Jet2 t8 = jpow(tau, 8), tm1 = tau - Jet2(1.0);
   return t8 * tm1 - 8.0 * (t8 * tm1 * tm1);
 }
+// Its mirror: zero with unit rate and zero acceleration at 0, zero with all
+// derivatives to the 7th at 1: a motion that starts turning at a rate.
+Jet2 entry_ramp(Jet2 tau) { return Jet2(0.0) - exit_ramp(Jet2(1.0) - tau); }
 
 // A moving foot's pose from the jets of its point and rotation: position,
 // velocity, acceleration, attitude and body rate (from R' dR/dt).
@@ -293,6 +296,8 @@ GaitPlan::GaitPlan(const Scenario& scenario, const GaitParams& params, double in
     m.heel_strike_pitch_rad = params_.heel_strike_pitch_rad * scale * (1.0 + rng.normal(0.08));
     m.roll_rad = params_.roll_rad * (1.0 + rng.normal(0.2)) * (mover == 0 ? -1.0 : 1.0);
     m.heel_rise_pitch_rad = params_.heel_rise_pitch_rad * scale;
+    m.heel_rise_exit_rate_radps =
+        params_.heel_rise_s > 0.0 ? params_.heel_rise_exit_factor * m.heel_rise_pitch_rad / params_.heel_rise_s : 0.0;
     m.stance_roll_rad = params_.stance_roll_rad * scale;
     motions_[mover].push_back(m);
     heel[mover] = to;
@@ -417,9 +422,15 @@ FootPose GaitPlan::pose(int foot, double t_s, const Eigen::Vector3d& r_point_foo
       }
       const double u = params_.heel_rise_s > 0.0 ? (t_s - t_rise) / params_.heel_rise_s : 0.0;
       if (u > 0.0 && next->heel_rise_pitch_rad != 0.0) {
-        // Pitch about the toe, 0 -> heel_rise_pitch with zero rate at both
-        // ends (C2 with rest before and with the motion, which starts there).
-        pitch += next->heel_rise_pitch_rad * smoothstep7(Jet2(u, 1.0 / params_.heel_rise_s, 0.0));
+        // Pitch about the toe, 0 -> heel_rise_pitch from rest, ending at
+        // the exit rate with zero acceleration (C2 with rest before and with
+        // the motion, which starts there turning at that rate). The ramp
+        // only acts near the end (u^8): the rise's slow start is as it was;
+        // the rate stays >= 0 throughout (checked numerically for factors
+        // up to 2).
+        const Jet2 uj(u, 1.0 / params_.heel_rise_s, 0.0);
+        pitch += next->heel_rise_pitch_rad * smoothstep7(uj) +
+                 (next->heel_rise_exit_rate_radps * params_.heel_rise_s) * exit_ramp(uj);
         moving = heel_rising = true;
       }
     }
@@ -453,7 +464,8 @@ FootPose GaitPlan::pose(int foot, double t_s, const Eigen::Vector3d& r_point_foo
   const Jet2 bump = lobe(tau, 3, 3);
   const Jet2 pitch = m.toe_off_pitch_rad * lobe(tau, 3, 9) - m.heel_strike_pitch_rad * lobe(tau, 17, 3) +
                      (m.heel_rise_pitch_rad + m.stance_roll_rad) * (Jet2(1.0) - h) +
-                     (m.landing_exit_rate_radps * m.duration_s) * exit_ramp(tau);
+                     (m.landing_exit_rate_radps * m.duration_s) * exit_ramp(tau) +
+                     (m.heel_rise_exit_rate_radps * m.duration_s) * entry_ramp(tau);
   const Jet2 roll = m.roll_rad * bump;
   const Jet2 yaw = Jet2(m.yaw_from_rad) + (m.yaw_to_rad - m.yaw_from_rad) * h;
   const JMat3 R = rot_z(yaw) * rot_y(pitch) * rot_x(roll);

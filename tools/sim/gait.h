@@ -66,6 +66,14 @@ struct GaitParams {
   // rise there is lost to the ZUPTs (see docs/simulator.md).
   double heel_rise_pitch_rad = 0.10;  // pitch reached when the motion starts (5.7 deg)
   double heel_rise_s = 0.15;          // how long before the motion it begins
+  // The heel rise may hand its rate on to the push-off: it then ends turning
+  // at heel_rise_exit_factor x its mean rate (0.10 / 0.15 s: 1.3 rad/s with
+  // 2), and the motion starts at that rate. With 0 (the default, as before)
+  // the foot stops an instant between heel rise and toe-off, which a real
+  // foot does not: a detector finds a 40 ms "stance" there after 12 of 54
+  // stances of straight59 seed 48, on the OpenShoe loops after 1 of 50.
+  // Measured, not adopted yet (docs/simulator.md, "Heel rise to toe-off").
+  double heel_rise_exit_factor = 0.0;
   // Mid-stance roll. Real feet that a detector holds still are not still:
   // on the OpenShoe loops they pitch toe-down by a median 0.043 rad over the
   // held part of each stance, at 0.13-0.16 rad/s throughout it
@@ -95,6 +103,7 @@ struct FootMotion {
   double yaw_from_rad, yaw_to_rad;
   double clearance_m, toe_off_pitch_rad, heel_strike_pitch_rad, roll_rad;
   double heel_rise_pitch_rad = 0.0;  // reached at t_start_s (GaitParams)
+  double heel_rise_exit_rate_radps = 0.0;  // the rate it ends and the motion starts with
   double stance_roll_rad = 0.0;      // the mid-stance roll before this motion (GaitParams)
   // Where the rest before this motion is no longer than stance_roll_max_s,
   // the roll spans all of it and the previous motion lands already rolling

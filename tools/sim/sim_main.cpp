@@ -41,6 +41,10 @@ as CSV (docs/recording-format.md), plus OUT.json with every parameter drawn.
   --stance-roll-rad R   the foot's toe-down roll over each rest before the
                         heel rise (default 0.043, the real loops' median;
                         0: a stance that is still until the heel rise)
+  --heel-rise-exit-factor F
+                        the heel rise ends turning at F x its mean rate, the
+                        push-off starting at that rate (default 0: the foot
+                        stops an instant between heel rise and toe-off)
   --imu FILE            IMU parameter file (default tools/params/adis16470.params)
   --mag FILE            magnetometer parameter file (default tools/params/lis3mdl.params)
   --anomaly-uT LO HI    indoor anomaly peak range at the foot (default 5 20; 0 0: none)
@@ -84,6 +88,7 @@ int main(int argc, char** argv) {
   uint64_t seed = 1;
   bool ideal = false, quiet = false, heading_given = false;
   double stance_roll_rad = GaitParams().stance_roll_rad;
+  double heel_rise_exit_factor = GaitParams().heel_rise_exit_factor;
   double rate_hz = 0.0, anomaly_lo = 5.0, anomaly_hi = 20.0, latitude_deg = 52.23, heading_deg = 0.0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -124,6 +129,9 @@ int main(int argc, char** argv) {
     } else if (a == "--stance-roll-rad") {
       stance_roll_rad = parse_double(next("--stance-roll-rad"), "--stance-roll-rad");
       if (stance_roll_rad < 0 || stance_roll_rad > 0.3) die("--stance-roll-rad must be in [0, 0.3] rad");
+    } else if (a == "--heel-rise-exit-factor") {
+      heel_rise_exit_factor = parse_double(next("--heel-rise-exit-factor"), "--heel-rise-exit-factor");
+      if (heel_rise_exit_factor < 0 || heel_rise_exit_factor > 3) die("--heel-rise-exit-factor must be in [0, 3]");
     } else if (a == "--quiet") {
       quiet = true;
     } else {
@@ -159,6 +167,7 @@ int main(int argc, char** argv) {
 
   GaitParams gait;
   gait.stance_roll_rad = stance_roll_rad;
+  gait.heel_rise_exit_factor = heel_rise_exit_factor;
   // The wearer's boot size (both boots alike): it places the forefoot the
   // heel rises about. The estimator knows only the boot design's nominal
   // figure (written to the sidecar below), so its rocker lever is off by the
@@ -311,7 +320,8 @@ int main(int argc, char** argv) {
   js["gait"] = {{"stance_roll_rad", gait.stance_roll_rad},
                 {"stance_roll_max_s", gait.stance_roll_max_s},
                 {"heel_rise_pitch_rad", gait.heel_rise_pitch_rad},
-                {"heel_rise_s", gait.heel_rise_s}};
+                {"heel_rise_s", gait.heel_rise_s},
+                {"heel_rise_exit_factor", gait.heel_rise_exit_factor}};
   const Eigen::Vector3d p0 = 0.5 * (plan.rest_heel(0) + plan.rest_heel(1));
   Eigen::Vector3d p1 = p0;
   {
