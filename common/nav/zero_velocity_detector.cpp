@@ -81,12 +81,8 @@ bool ZeroVelocityDetector<T>::push(const ImuSample<T>& sample) {
   // Centred: the short window sits centred in the span; trailing: both end
   // at the newest sample.
   const T still_stat = compute(config_.window, config_.centred ? (span_ - 1) / 2 - (config_.window - 1) / 2 : 0);
-  if (config_.fast_window == 0) {
-    statistic_ = still_stat;
-    if (config_.adaptive) adapt(statistic_, sample.time_us);
-    return statistic_ < threshold_;
-  }
-  const T fast_stat = compute(config_.fast_window, 0);  // the span itself
+  // Without a fast window the short statistic serves both.
+  const T fast_stat = config_.fast_window ? compute(config_.fast_window, 0) : still_stat;  // the span itself
   if (config_.adaptive) adapt(fast_stat, sample.time_us);
   statistic_ = threshold_ > config_.threshold ? fast_stat : still_stat;
   return statistic_ < threshold_;

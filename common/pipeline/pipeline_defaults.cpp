@@ -6,6 +6,11 @@
 
 namespace magstride {
 
+int detector_window_samples(double seconds, double rate_hz) {
+  const long w = std::lround(seconds * rate_hz);
+  return static_cast<int>(w < 3 ? 3 : (w > 31 ? 31 : w));
+}
+
 PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_rad) {
   PipelineConfig<double> cfg;
   for (auto& f : cfg.foot) {
@@ -15,8 +20,7 @@ PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_r
     f.strapdown.earth_rate_n_radps = Eigen::Vector3d(0, 0, EarthModel::kEarthRate_radps * std::sin(latitude_rad));
     f.detector.kind = DetectorKind::kShoe;
     f.detector.gravity_mps2 = f.strapdown.gravity_mps2;
-    long w = std::lround(0.0125 * rate_hz);
-    f.detector.window = static_cast<int>(w < 3 ? 3 : (w > 31 ? 31 : w));
+    f.detector.window = detector_window_samples(0.0125, rate_hz);
     f.detector.threshold = 1e7;
     // Gait-adaptive above that (zero_velocity_detector.h): PyShoe's fast
     // 2017-11-27 session, median ARMSE 1.14 m -> 0.17 m, worst trial
@@ -24,9 +28,9 @@ PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_r
     f.detector.adaptive = true;
     // While the threshold is raised, a ~30 ms window decides (docs/navigation.md,
     // "Fast-gait window"): a rolling foot's rate wobbles within its short
-    // stance, and the longer average makes its valley one valley.
-    long wf = std::lround(0.03 * rate_hz);
-    f.detector.fast_window = static_cast<int>(wf < f.detector.window ? f.detector.window : (wf > 31 ? 31 : wf));
+    // stance, and the longer average makes its valley one valley. (The
+    // detector takes a fast window shorter than its window as the window.)
+    f.detector.fast_window = detector_window_samples(0.03, rate_hz);
     f.stance.min_stance_us = 40000;
     f.align_us = 1000000;
   }

@@ -13,6 +13,9 @@ namespace magstride {
 // vertical Earth rate at latitude_rad, 40 ms minimum stance, 1 s alignment.
 PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_rad);
 
+// A detector window of `seconds` at rate_hz, in samples, within 3..31.
+int detector_window_samples(double seconds, double rate_hz);
+
 // The same configuration in another scalar type.
 template <typename T>
 PipelineConfig<T> cast_config(const PipelineConfig<double>& c);

@@ -299,18 +299,18 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
   if (oL.event == StanceEvent::kStanceEnd && ended == &segment_) swing_segment_.clear();
   if (config_.apply_delay_samples > 0) {
     bool ran = false;
-    if (due_in_ > 0 && --due_in_ == 0) ran = land_pending(left, right, result);
+    if (due_in_ > 0 && --due_in_ == 0) {
+      ran = land_pending(left, right, result);
+    } else if (ended && due_in_ > 0 && pending_search_) {
+      // A searched fit's correction waits longer (search_delay_factor), but
+      // not past the next segment's end, which would otherwise be dropped as
+      // busy (at a lower sample rate or a running stride): it lands here.
+      ran = land_pending(left, right, result);
+    }
     if (due_in_ < 0 && handoff_.load(std::memory_order_acquire) == kDone) {
-      handoff_.store(kIdle, std::memory_order_release);  // a late result, dropped
+      handoff_.store(kIdle, std::memory_order_release);  // landed, or a late result dropped
     }
     if (!ended) return ran;
-    // A searched fit's correction waits longer (search_delay_factor), but not
-    // past the next segment's end, which would otherwise be dropped as busy
-    // (at a lower sample rate or a running stride): it lands here if done.
-    if (due_in_ > 0 && pending_search_) {
-      ran = land_pending(left, right, result);
-      if (ran) handoff_.store(kIdle, std::memory_order_release);
-    }
     if (handoff_.load(std::memory_order_acquire) != kIdle || due_in_ > 0) {
       ++counters_.busy;
       ended->clear();

@@ -313,8 +313,7 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
       } else if (name == "adapt_block_s") {
         f.detector.adapt_block_us = int64_t(std::llround(value * 1e6));
       } else if (name == "window_s") {
-        const long w = std::lround(value * rate_hz);
-        f.detector.window = static_cast<int>(w < 3 ? 3 : (w > 31 ? 31 : w));
+        f.detector.window = detector_window_samples(value, rate_hz);
       } else if (name == "fast_window_s") {
         const long w = std::lround(value * rate_hz);
         f.detector.fast_window = value <= 0.0 ? 0 : static_cast<int>(w > 31 ? 31 : w);
