@@ -40,6 +40,7 @@ target_link_libraries(magstride-bench-nav PRIVATE magstride_eval magstride_sim b
 
 add_executable(magstride-bench-files benchmarks/bench_files.cpp)
 target_link_libraries(magstride-bench-files PRIVATE magstride_eval)
+target_compile_definitions(magstride-bench-files PRIVATE MAGSTRIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_executable(magstride-bench-fit benchmarks/bench_fit.cpp)
 target_link_libraries(magstride-bench-fit PRIVATE magstride_common magstride_sim)

@@ -17,10 +17,12 @@ template <typename T>
 FootNavigator<T>::FootNavigator(const FootNavConfig<T>& config)
     : config_(config),
       strapdown_(config.strapdown),
+      clip_repair_(config.gyro_clip),
       detector_(centred_detector_config(config)),
       segmenter_(config.stance),
       filter_(config.noise),
-      delay_(config.detector_centered ? (detector_.span() - 1) / 2 : 0) {}
+      detector_delay_(config.detector_centered ? (detector_.span() - 1) / 2 : 0),
+      delay_(clip_repair_.delay() + detector_delay_) {}
 
 template <typename T>
 Quat<T> FootNavigator<T>::level_attitude(const Vec3<T>& f_b) {
@@ -91,16 +93,25 @@ FootOutput<T> FootNavigator<T>::step_impl(const ImuSample<T>& sample, int still_
   have_input_ = true;
   last_input_us_ = sample.time_us;
 
-  bool still = detector_.push(sample);
+  // The clip repair (when on) releases the sample clip_repair_.delay() back.
+  ImuSample<T> repaired;
+  if (!clip_repair_.push(sample, repaired)) {
+    FootOutput<T> out;
+    out.time_us = sample.time_us;
+    out.valid = false;
+    return out;
+  }
+  bool still = detector_.push(repaired);
   // The detector's window ends at this sample; with a centred window its
-  // decision is about the sample `delay_` steps back, which is processed now.
-  // An override is about that same delayed sample (the caller's labels are
-  // indexed like the outputs).
+  // decision is about the sample `detector_delay_` steps further back, which
+  // is processed now. An override is about that same delayed sample (the
+  // caller's labels are indexed like the outputs, delay() back).
   if (still_override >= 0) still = still_override != 0;
-  fifo_[fifo_head_] = sample;
-  fifo_head_ = (fifo_head_ + 1) % (delay_ + 1);
-  if (fifo_count_ < delay_ + 1) ++fifo_count_;
-  if (fifo_count_ < delay_ + 1) {
+  const int len = detector_delay_ + 1;
+  fifo_[fifo_head_] = repaired;
+  fifo_head_ = (fifo_head_ + 1) % len;
+  if (fifo_count_ < len) ++fifo_count_;
+  if (fifo_count_ < len) {
     FootOutput<T> out;
     out.time_us = sample.time_us;
     out.valid = false;

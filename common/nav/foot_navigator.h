@@ -18,6 +18,7 @@
 
 #include "common/eigen.h"
 #include "common/nav/error_state_filter.h"
+#include "common/nav/gyro_clip_repair.h"
 #include "common/nav/stance_segmenter.h"
 #include "common/nav/strapdown.h"
 #include "common/nav/zero_velocity_detector.h"
@@ -29,6 +30,7 @@ struct FootNavConfig {
   StrapdownConfig<T> strapdown;
   DetectorConfig<T> detector;
   StanceSegmenterConfig stance;
+  GyroClipConfig<T> gyro_clip;  // off by default (clip_radps 0)
   FilterNoise<T> noise;
   int64_t align_us = 1000000;
   int64_t align_min_us = 200000;
@@ -102,7 +104,11 @@ class FootNavigator {
   // runs so that its statistic and delay stay as usual.
   FootOutput<T> step(const ImuSample<T>& sample, bool still_override);
   // Samples between the newest input and the sample an output is about.
+  // Samples from a sample's step() to its output: the clip repair's delay
+  // plus half the centred detector window.
   int delay() const { return delay_; }
+  static constexpr int kMaxDelay = GyroClipRepair<T>::kCapacity + ZeroVelocityDetector<T>::kMaxWindow / 2;
+  const GyroClipCounters& gyro_clip_counters() const { return clip_repair_.counters(); }
 
   // The IMU was lost (a link outage) after the last sample given; the next
   // one comes after the gap. Nothing is integrated across it: the foot
@@ -136,10 +142,12 @@ class FootNavigator {
 
   FootNavConfig<T> config_;
   Strapdown<T> strapdown_;
+  GyroClipRepair<T> clip_repair_;
   ZeroVelocityDetector<T> detector_;
   StanceSegmenter segmenter_;
   ErrorStateFilter<T> filter_;
   NavState<T> state_;
+  int detector_delay_;
   int delay_;
   ImuSample<T> fifo_[ZeroVelocityDetector<T>::kMaxWindow];
   int fifo_head_ = 0, fifo_count_ = 0;

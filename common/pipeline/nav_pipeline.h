@@ -74,9 +74,9 @@ class NavPipeline {
   FootNavigator<T> feet_[kFootCount];
   RelPoseCorrector<T> corrector_;
   // Magnetometer readings delayed like the feet's outputs (detector look-ahead).
-  Vec3<T> mag_fifo_[ZeroVelocityDetector<T>::kMaxWindow];
-  bool mag_valid_fifo_[ZeroVelocityDetector<T>::kMaxWindow] = {};
-  int32_t mag_age_fifo_[ZeroVelocityDetector<T>::kMaxWindow] = {};
+  Vec3<T> mag_fifo_[FootNavigator<T>::kMaxDelay + 1];
+  bool mag_valid_fifo_[FootNavigator<T>::kMaxDelay + 1] = {};
+  int32_t mag_age_fifo_[FootNavigator<T>::kMaxDelay + 1] = {};
   int mag_head_ = 0;
   bool in_gap_[kFootCount] = {false, false};
   Vec3<T> gap_other_start_m_[kFootCount] = {Vec3<T>::Zero(), Vec3<T>::Zero()};

@@ -33,6 +33,11 @@ PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_r
     f.detector.fast_window = detector_window_samples(0.03, rate_hz);
     f.stance.min_stance_us = 40000;
     f.align_us = 1000000;
+    // The gyro clip repair stays off (clip_radps 0) unless a sensor's range
+    // is reached in walking (tools/params/nav/*.nav); when on, a clipped run
+    // may last 80 ms: the PyShoe GX5-25's longest are 12 samples at 200 Hz.
+    const long run = std::lround(0.08 * rate_hz);
+    f.gyro_clip.max_run = static_cast<int>(run < 1 ? 1 : (run > GyroClipRepair<double>::kMaxRun ? GyroClipRepair<double>::kMaxRun : run));
   }
   return cfg;
 }
@@ -68,6 +73,8 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
     b.detector_centered = a.detector_centered;
     b.forefoot_lever_b_m = a.forefoot_lever_b_m.template cast<T>();
     b.rocker_flat_rate_radps = T(a.rocker_flat_rate_radps);
+    b.gyro_clip.clip_radps = T(a.gyro_clip.clip_radps);
+    b.gyro_clip.max_run = a.gyro_clip.max_run;
   }
   const auto& a = cfg_d.relpose;
   auto& b = cfg.relpose;

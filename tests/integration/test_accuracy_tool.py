@@ -63,7 +63,12 @@ def main():
               "every trial carries the source's best ARMSE")
         check(out["summary"]["source_armse_m"]["median"] < 0.10, "Vicon median ARMSE < 0.10 m")
         check(max(armse) < 0.6, f"no Vicon trial worse than 0.6 m (worst {max(armse):.3f})")
-        check(all(x["sensor_params"] is None for x in out["runs"]), "GX5-25: default parameters")
+        check(all(str(x["sensor_params"]).endswith("tools/params/nav/3dm-gx5-25.nav") for x in out["runs"]),
+              "GX5-25: its own parameter set")
+        repaired = [x["feet"]["right"]["counters"]["gyro_clip_runs_repaired"] for x in out["runs"]]
+        # 11-22-11-36-45 alone clips 20 times (docs/navigation.md, "Gyro clipping").
+        check(sum(r > 0 for r in repaired) >= 10 and max(repaired) >= 20,
+              f"GX5-25: clipped gyro runs repaired and counted ({sum(repaired)} in {sum(r > 0 for r in repaired)} trials)")
         check(all(x["forefoot_lever_b_m"] == [0.0, 0.0, 0.0] for x in out["runs"]),
               "GX5-25: no boot geometry known, the plain ZUPT")
     if os.path.isdir(os.path.join(shared, "openshoe")):

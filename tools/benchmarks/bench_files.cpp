@@ -86,9 +86,17 @@ int main(int argc, char** argv) {
     double sink = 0.0;
     for (const auto& rc : recs) {
       double rate = 1.0 / std::max(1e-6, double(rc.time_us[1] - rc.time_us[0]) * 1e-6);
-      const PipelineConfig<double> cd = eval::default_config(eval::EvalOptions(), std::min(rate, 1000.0));
       // The evaluation's own configuration (adaptive detector, its fast-gait
-      // window), in the firmware's float.
+      // window, the sensor's .nav: the GX5-25's gyro clip repair), in the
+      // firmware's float.
+      eval::EvalOptions opt;
+      std::string nav_path;
+      if (!eval::recording_params(rc, std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav", opt.params, nav_path,
+                                  err)) {
+        std::fprintf(stderr, "magstride-bench-files: %s\n", err.c_str());
+        return 2;
+      }
+      const PipelineConfig<double> cd = eval::default_config(opt, std::min(rate, 1000.0));
       PipelineConfig<float> cfg = cast_config<float>(cd);
       for (int f = 0; f < kFootCount; ++f) cfg.foot_present[f] = rc.feet[f].present;
       NavPipeline<float> nav(cfg);

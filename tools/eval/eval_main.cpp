@@ -71,7 +71,11 @@ error against its truth columns.
                       boot.forefoot_in_imu_body_m, then the sensor's .nav),
                       rocker (0: the plain ZUPT whatever the lever),
                       rocker_flat_rate (rad/s: the stance's foot-flat rate
-                      from which the lever applies); SI units
+                      from which the lever applies), gyro_clip (rad/s: a
+                      |rate| from which a gyro reading counts as clipped and
+                      its run is repaired; 0: off, the default; the GX5-25's
+                      .nav sets 9.1), gyro_clip_max_run_s (the longest run
+                      repaired, default 0.08 s); SI units
   -h, --help          this text
 )";
 
@@ -146,7 +150,11 @@ int main(int argc, char** argv) {
       if (eq == std::string::npos) die("--set takes NAME=VALUE, got '" + kv + "'");
       const std::string name = kv.substr(0, eq);
       if (!eval::is_known_param(name)) die("--set: unknown parameter '" + name + "' (see --help)");
-      opt.params.emplace_back(name, number(kv.substr(eq + 1)));
+      const double value = number(kv.substr(eq + 1));
+      if ((name == "gyro_clip" && value < 0) || (name == "gyro_clip_max_run_s" && !(value > 0)))
+        die("--set " + name + ": must be " + (name == "gyro_clip" ? "0 (off) or a positive rate" : "positive") +
+            ", got '" + kv.substr(eq + 1) + "'");
+      opt.params.emplace_back(name, value);
     }
     else if (!a.empty() && a[0] == '-') die("unknown option '" + a + "' (see --help)");
     else if (path.empty()) path = a;

@@ -126,7 +126,10 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     }
   }
   for (int f = 0; f < kFootCount; ++f)
-    if (cfg.foot_present[f]) out.feet[f].counters = nav.foot(f).counters();
+    if (cfg.foot_present[f]) {
+      out.feet[f].counters = nav.foot(f).counters();
+      out.feet[f].gyro_clip = nav.foot(f).gyro_clip_counters();
+    }
 }
 
 double heading_of_body_x(const Eigen::Quaterniond& q) {
@@ -267,6 +270,7 @@ double* param_slot(FootNavConfig<double>& f, const std::string& name) {
   if (name == "forefoot_lever_y") return &f.forefoot_lever_b_m.y();
   if (name == "forefoot_lever_z") return &f.forefoot_lever_b_m.z();
   if (name == "rocker_flat_rate") return &f.rocker_flat_rate_radps;
+  if (name == "gyro_clip") return &f.gyro_clip.clip_radps;
   return nullptr;
 }
 }  // namespace
@@ -278,7 +282,8 @@ const std::vector<std::string>& param_names() {
       "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "search_delay_factor", "fit_variant",
       "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks", "window_s", "fast_window_s",
       "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "still_ambient_turns", "donning_from_truth",
-      "forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z", "rocker", "rocker_flat_rate"};
+      "forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z", "rocker", "rocker_flat_rate", "gyro_clip",
+      "gyro_clip_max_run_s"};
   return names;
 }
 
@@ -343,6 +348,9 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         cfg.relpose.sensor_swing_fits = value != 0.0;
       } else if (name == "fit_variant") {
         cfg.relpose.fit.variant = value != 0.0 ? FitVariant::kGeomagneticResidual : FitVariant::kFieldMatching;
+      } else if (name == "gyro_clip_max_run_s") {
+        const long run = std::lround(value * rate_hz);
+        f.gyro_clip.max_run = static_cast<int>(run < 1 ? 1 : (run > 32 ? 32 : run));
       } else if (name == "rocker") {
         rocker = value != 0.0;
       } else if (double* slot = param_slot(f, name)) {
@@ -591,7 +599,10 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
     const size_t a = size_t(tr.align_index);
     fj["align_index"] = a;
     fj["counters"] = {{"samples", tr.counters.samples}, {"zero_dt", tr.counters.zero_dt},
-                      {"negative_dt", tr.counters.negative_dt}, {"zupt_samples", tr.counters.zupts}};
+                      {"negative_dt", tr.counters.negative_dt}, {"zupt_samples", tr.counters.zupts},
+                      {"gyro_clip_runs_repaired", tr.gyro_clip.runs_repaired},
+                      {"gyro_clip_runs_too_long", tr.gyro_clip.runs_too_long},
+                      {"gyro_clip_samples_raised", tr.gyro_clip.samples_raised}};
     tr.pos_world_m = tr.pos_nav_m;
     double distance = NAN;
     if (fd.has_truth_pos) {

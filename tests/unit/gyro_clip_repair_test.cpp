@@ -1,0 +1,234 @@
+// The gyro clip repair on synthetic swing peaks: a clipped peak's lost
+// rotation comes back, unclipped data passes bit for bit, what it cannot
+// repair it passes on and counts.
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "common/nav/foot_navigator.h"
+#include "common/nav/gyro_clip_repair.h"
+
+namespace magstride {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// A swing's pitch-rate peak, negative as the GX5-25's y axis: -amp at its
+// middle, a half sine of `width_s`, on a base of -2 rad/s.
+template <typename T>
+std::vector<ImuSample<T>> swing_peak(double amp, double width_s, double rate_hz, double jitter_s, uint32_t seed,
+                                     std::vector<double>* truth_radps) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<ImuSample<T>> out;
+  const int n = int(std::ceil((width_s + 0.2) * rate_hz));
+  for (int k = 0; k < n; ++k) {
+    const double t = k / rate_hz + (k > 0 ? jitter_s * u(rng) : 0.0);
+    const double x = (t - 0.1) / width_s;
+    const double w = -2.0 - (x > 0 && x < 1 ? (amp - 2.0) * std::sin(kPi * x) : 0.0);
+    ImuSample<T> s;
+    s.time_us = int64_t(std::llround(t * 1e6));
+    s.accel_b_mps2 = Vec3<T>(T(1), T(2), T(-9.8));
+    s.gyro_b_radps = Vec3<T>(T(0.3), T(w), T(0.1));
+    out.push_back(s);
+    if (truth_radps) truth_radps->push_back(w);
+  }
+  return out;
+}
+
+// Runs samples through the repair (flushed with copies of the last one) and
+// returns what comes out for the inputs, in order.
+template <typename T>
+std::vector<ImuSample<T>> run(GyroClipRepair<T>& r, const std::vector<ImuSample<T>>& in) {
+  std::vector<ImuSample<T>> out;
+  ImuSample<T> s;
+  for (const auto& x : in)
+    if (r.push(x, s)) out.push_back(s);
+  ImuSample<T> pad = in.back();
+  for (int k = 0; k < r.delay(); ++k) {
+    pad.time_us += 5000;
+    if (r.push(pad, s)) out.push_back(s);
+  }
+  out.resize(in.size());
+  return out;
+}
+
+template <typename T>
+double pitch_angle(const std::vector<ImuSample<T>>& s) {
+  double a = 0;  // trapezoid, as the strapdown's rate average
+  for (size_t k = 1; k < s.size(); ++k)
+    a += 0.5 * double(s[k].gyro_b_radps.y() + s[k - 1].gyro_b_radps.y()) * double(s[k].time_us - s[k - 1].time_us) * 1e-6;
+  return a;
+}
+
+template <typename T>
+std::vector<ImuSample<T>> clip(std::vector<ImuSample<T>> s, double level) {
+  for (auto& x : s)
+    for (int a = 0; a < 3; ++a) {
+      T& g = x.gyro_b_radps(a);
+      if (g > T(level)) g = T(level);
+      if (g < T(-level)) g = T(-level);
+    }
+  return s;
+}
+
+uint32_t test_seed() {
+  const char* env = std::getenv("MAGSTRIDE_CLIP_SEED");
+  return env ? uint32_t(std::strtoul(env, nullptr, 10)) : std::random_device{}();
+}
+
+TEST(GyroClipRepair, BringsBackMostOfAClippedPeaksRotation) {
+  // 11 rad/s over 0.15 s clipped at 9.15 at 200 Hz: 12 samples flat, ~0.08
+  // rad of pitch lost, the GX5-25's 11-22-11-36-45 in kind.
+  std::vector<double> truth;
+  const auto exact = swing_peak<double>(11.0, 0.15, 200.0, 0.0, 1, &truth);
+  const auto clipped = clip(exact, 9.15);
+  GyroClipConfig<double> cfg;
+  cfg.clip_radps = 9.1;
+  cfg.max_run = 16;
+  GyroClipRepair<double> r(cfg);
+  EXPECT_EQ(r.delay(), 16 + 4);
+  const auto fixed = run(r, clipped);
+  const double lost = pitch_angle(clipped) - pitch_angle(exact);
+  const double left = pitch_angle(fixed) - pitch_angle(exact);
+  EXPECT_GT(lost, 0.07);
+  EXPECT_LT(std::fabs(left), 0.1 * lost) << "lost " << lost << " rad, left " << left;
+  EXPECT_EQ(r.counters().runs_repaired, 1u);
+  EXPECT_EQ(r.counters().runs_too_long, 0u);
+  for (size_t k = 0; k < fixed.size(); ++k) {
+    EXPECT_EQ(fixed[k].time_us, clipped[k].time_us);
+    // Only raised, only where clipped, the other axes untouched.
+    EXPECT_LE(fixed[k].gyro_b_radps.y(), clipped[k].gyro_b_radps.y());
+    if (std::fabs(clipped[k].gyro_b_radps.y()) < 9.1) {
+      EXPECT_EQ(fixed[k].gyro_b_radps.y(), clipped[k].gyro_b_radps.y());
+    }
+    EXPECT_EQ(fixed[k].gyro_b_radps.x(), clipped[k].gyro_b_radps.x());
+    EXPECT_EQ(fixed[k].accel_b_mps2, clipped[k].accel_b_mps2);
+    // Never beyond the true peak by more than a few percent of it.
+    EXPECT_GT(fixed[k].gyro_b_radps.y(), -11.0 * 1.05);
+  }
+}
+
+TEST(GyroClipRepair, RandomPeaksAtBothRatesInFloat) {
+  // Random peaks (10-12 rad/s, 0.1-0.16 s wide: clipped for 25-80 ms;
+  // timestamp jitter up to 0.1 of a sample) clipped at 9.15, in float as on the MCU, at 200 and 400 Hz
+  // with the default 80 ms runs. What the repair leaves is a fraction of
+  // what the clip lost.
+  const uint32_t seed = test_seed();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> amp(10.0, 12.0), width(0.1, 0.16);
+  for (double rate : {200.0, 400.0}) {
+    GyroClipConfig<float> cfg;
+    cfg.clip_radps = 9.1f;
+    cfg.max_run = int(std::lround(0.08 * rate));
+    double worst = 0;
+    int repaired = 0;
+    for (int trial = 0; trial < 100; ++trial) {
+      const double a = amp(rng), w = width(rng);
+      const auto exact = swing_peak<float>(a, w, rate, 0.1 / rate, rng(), nullptr);
+      const auto clipped = clip(exact, 9.15);
+      GyroClipRepair<float> r(cfg);
+      const auto fixed = run(r, clipped);
+      const double lost = pitch_angle(clipped) - pitch_angle(exact);
+      if (r.counters().runs_too_long > 0) {
+        // Passed on as read: exactly the clipped data.
+        for (size_t k = 0; k < fixed.size(); ++k)
+          ASSERT_EQ(fixed[k].gyro_b_radps, clipped[k].gyro_b_radps) << k << " of " << fixed.size() << " t " << fixed[k].time_us << " " << clipped[k].time_us;
+        continue;
+      }
+      ++repaired;
+      const double left = std::fabs(pitch_angle(fixed) - pitch_angle(exact));
+      worst = std::max(worst, left / lost);
+      EXPECT_LT(left, 0.25 * lost) << "seed " << seed << " rate " << rate << " amp " << a << " width " << w;
+    }
+    EXPECT_GT(repaired, 80) << "seed " << seed << " rate " << rate;
+    std::printf("rate %.0f Hz: %d of 100 peaks repaired, worst left %.3f of the lost rotation (seed %u)\n", rate,
+                repaired, worst, seed);
+  }
+}
+
+TEST(GyroClipRepair, UnclippedDataPassesBitForBitAndOffMeansNoDelay) {
+  const auto exact = swing_peak<float>(8.0, 0.2, 200.0, 0.0, 2, nullptr);
+  GyroClipConfig<float> cfg;
+  cfg.clip_radps = 9.1f;
+  GyroClipRepair<float> on(cfg);
+  const auto a = run(on, exact);
+  for (size_t k = 0; k < a.size(); ++k) {
+    EXPECT_EQ(a[k].time_us, exact[k].time_us);
+    EXPECT_EQ(a[k].gyro_b_radps, exact[k].gyro_b_radps);
+  }
+  EXPECT_EQ(on.counters().runs_repaired, 0u);
+
+  GyroClipRepair<float> off{GyroClipConfig<float>{}};
+  EXPECT_FALSE(off.enabled());
+  EXPECT_EQ(off.delay(), 0);
+  ImuSample<float> s;
+  const auto clipped = clip(swing_peak<float>(11.0, 0.2, 200.0, 0.0, 3, nullptr), 9.15);
+  for (const auto& x : clipped) {
+    ASSERT_TRUE(off.push(x, s));
+    EXPECT_EQ(s.time_us, x.time_us);
+    EXPECT_EQ(s.gyro_b_radps, x.gyro_b_radps);
+  }
+}
+
+TEST(GyroClipRepair, WhatItCannotRepairItPassesOnAndCounts) {
+  // A plateau longer than max_run, and a stream that starts clipped.
+  GyroClipConfig<double> cfg;
+  cfg.clip_radps = 9.1;
+  cfg.max_run = 8;
+  {
+    const auto clipped = clip(swing_peak<double>(14.0, 0.3, 200.0, 0.0, 4, nullptr), 9.15);
+    GyroClipRepair<double> r(cfg);
+    const auto out = run(r, clipped);
+    for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, clipped[k].gyro_b_radps);
+    EXPECT_EQ(r.counters().runs_too_long, 1u);
+    EXPECT_EQ(r.counters().runs_repaired, 0u);
+  }
+  {
+    std::vector<ImuSample<double>> s(12);
+    for (size_t k = 0; k < s.size(); ++k) {
+      s[k].time_us = int64_t(k) * 5000;
+      s[k].gyro_b_radps = Vec3<double>(0, k < 3 ? -9.15 : -7.0 + 0.1 * double(k), 0);
+    }
+    GyroClipRepair<double> r(cfg);
+    const auto out = run(r, s);
+    for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, s[k].gyro_b_radps);
+    EXPECT_EQ(r.counters().runs_too_long, 1u);
+  }
+}
+
+TEST(GyroClipRepair, FootNavigatorReportsItInItsDelay) {
+  // The repair sits before the detector: delay() is both, and every output
+  // is about the sample delay() steps back (the callers index by it).
+  FootNavConfig<float> cfg;
+  cfg.detector.gravity_mps2 = 9.81f;
+  FootNavigator<float> plain(cfg);
+  cfg.gyro_clip.clip_radps = 9.1f;
+  cfg.gyro_clip.max_run = 16;
+  FootNavigator<float> nav(cfg);
+  EXPECT_EQ(nav.delay(), plain.delay() + 20);
+  ASSERT_LE(nav.delay(), FootNavigator<float>::kMaxDelay);
+  int valid = 0;
+  for (int k = 0; k < 400; ++k) {
+    ImuSample<float> s;
+    s.time_us = int64_t(k) * 5000;
+    s.accel_b_mps2 = Vec3<float>(0.1f, 0.2f, 9.8f);
+    const FootOutput<float> o = nav.step(s);
+    if (k < nav.delay()) {
+      EXPECT_FALSE(o.valid) << k;
+      continue;
+    }
+    ASSERT_TRUE(o.valid) << k;
+    EXPECT_EQ(o.time_us, int64_t(k - nav.delay()) * 5000);
+    ++valid;
+  }
+  EXPECT_EQ(valid, 400 - nav.delay());
+  EXPECT_TRUE(nav.aligned());
+}
+
+}  // namespace
+}  // namespace magstride
