@@ -242,6 +242,7 @@ FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) 
 
 template <typename T>
 void FootNavigator<T>::note_gap(const Vec3<T>& shift_m, T dyaw_rad) {
+  clip_repair_.drop_open_runs();
   gap_pending_ = true;
   gap_after_us_ = last_input_us_;
   gap_shift_m_ = shift_m;

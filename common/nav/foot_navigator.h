@@ -103,9 +103,10 @@ class FootNavigator {
   // an evaluation, e.g. PyShoe's optimal-threshold labels); the detector still
   // runs so that its statistic and delay stay as usual.
   FootOutput<T> step(const ImuSample<T>& sample, bool still_override);
-  // Samples between the newest input and the sample an output is about.
-  // Samples from a sample's step() to its output: the clip repair's delay
-  // plus half the centred detector window.
+  // Samples between the newest input and the sample an output is about: the
+  // gyro clip repair's delay plus half the centred detector window. Both
+  // feet of a NavPipeline must have the same (the pipeline pairs their
+  // outputs sample for sample and delays the magnetometer by the right's).
   int delay() const { return delay_; }
   static constexpr int kMaxDelay = GyroClipRepair<T>::kCapacity + ZeroVelocityDetector<T>::kMaxWindow / 2;
   const GyroClipCounters& gyro_clip_counters() const { return clip_repair_.counters(); }

@@ -17,39 +17,64 @@ void GyroClipRepair<T>::reset() {
   for (int a = 0; a < 3; ++a) {
     run_[a] = 0;
     after_[a] = 0;
+    passed_[a] = false;
   }
 }
 
 template <typename T>
-void GyroClipRepair<T>::repair(int axis, int run) {
+void GyroClipRepair<T>::drop_open_runs() {
+  for (int a = 0; a < 3; ++a) {
+    if (run_[a] > 0 && !passed_[a]) {
+      passed_[a] = true;
+      ++counters_.runs_passed;
+    }
+  }
+}
+
+template <typename T>
+bool GyroClipRepair<T>::repair(int axis, int run) {
   // The run is back(kSide) .. back(kSide + run - 1); the cubic's points are
   // back(0), back(1) after it and back(kSide + run), back(kSide + run + 1)
-  // before it. Times relative to the oldest point, in seconds.
-  const int idx[4] = {kSide + run + 1, kSide + run, 1, 0};
-  const int64_t t0_us = back(idx[0]).time_us;
+  // before it.
+  const int oldest = kSide + run + 1;
+  int64_t dt_min = INT64_MAX, dt_max = 0;
+  for (int i = 0; i < oldest; ++i) {
+    const int64_t dt = back(i).time_us - back(i + 1).time_us;
+    if (dt < dt_min) dt_min = dt;
+    if (dt > dt_max) dt_max = dt;
+  }
+  if (dt_min <= 0 || dt_max > 2 * dt_min) return false;
+  // Times relative to the oldest point, in seconds.
+  const int idx[4] = {oldest, kSide + run, 1, 0};
+  const int64_t t0_us = back(oldest).time_us;
   T t[4], y[4];
   for (int i = 0; i < 4; ++i) {
     t[i] = T(back(idx[i]).time_us - t0_us) * T(1e-6);
     y[i] = back(idx[i]).gyro_b_radps(axis);
   }
-  for (int j = kSide; j < kSide + run; ++j) {
-    ImuSample<T>& s = back(j);
-    const T tj = T(s.time_us - t0_us) * T(1e-6);
-    T p = T(0);
+  T p[kMaxRun];
+  const T limit = T(2) * config_.clip_radps;
+  for (int j = 0; j < run; ++j) {
+    const T tj = T(back(kSide + j).time_us - t0_us) * T(1e-6);
+    T v = T(0);
     for (int i = 0; i < 4; ++i) {
       T l = T(1);
       for (int k = 0; k < 4; ++k)
         if (k != i) l *= (tj - t[k]) / (t[i] - t[k]);
-      p += y[i] * l;
+      v += y[i] * l;
     }
-    T& g = s.gyro_b_radps(axis);
+    if (!(v <= limit && v >= -limit)) return false;  // NaN-safe
+    p[j] = v;
+  }
+  for (int j = 0; j < run; ++j) {
+    T& g = back(kSide + j).gyro_b_radps(axis);
     // The true rate is at least the reading: only raise it, never flip it.
-    if ((g > T(0) && p > g) || (g < T(0) && p < g)) {
-      g = p;
+    if ((g > T(0) && p[j] > g) || (g < T(0) && p[j] < g)) {
+      g = p[j];
       ++counters_.samples_raised;
     }
   }
-  ++counters_.runs_repaired;
+  return true;
 }
 
 template <typename T>
@@ -68,24 +93,30 @@ bool GyroClipRepair<T>::push(const ImuSample<T>& sample, ImuSample<T>& out) {
     if (clipped) {
       // A clip again within kSide samples of the last one continues its run
       // (the reading between is inside the peak too).
-      if (run_[a] > 0 && after_[a] > 0) run_[a] += after_[a];
+      run_[a] += (run_[a] > 0 ? after_[a] : 0) + 1;
+      if (run_[a] > config_.max_run + 1) run_[a] = config_.max_run + 1;  // held there beyond
       after_[a] = 0;
-      if (run_[a] <= config_.max_run) {
-        ++run_[a];
-        // The run's first sample is about to leave the buffer unrepaired, or
-        // the stream began inside the run (no samples before it).
-        if (run_[a] > config_.max_run || run_[a] + kSide > count_) {
-          ++counters_.runs_too_long;
-          run_[a] = config_.max_run + 1;
-        }
+      // Its first sample is about to leave the buffer unrepaired.
+      if (!passed_[a] && run_[a] > config_.max_run) {
+        passed_[a] = true;
+        ++counters_.runs_passed;
       }
       continue;
     }
     if (run_[a] == 0) continue;
     if (++after_[a] < kSide) continue;
-    if (run_[a] <= config_.max_run && run_[a] + 2 * kSide <= count_) repair(a, run_[a]);
+    if (!passed_[a]) {
+      // Fewer samples held than the run and its points: the stream began
+      // inside the run or just before it.
+      if (run_[a] + 2 * kSide <= count_ && repair(a, run_[a])) {
+        ++counters_.runs_repaired;
+      } else {
+        ++counters_.runs_passed;
+      }
+    }
     run_[a] = 0;
     after_[a] = 0;
+    passed_[a] = false;
   }
   if (count_ <= delay_) return false;
   out = back(delay_);

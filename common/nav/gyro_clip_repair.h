@@ -13,10 +13,16 @@
 // been below for two samples, the run (at most `max_run` samples long) is
 // replaced by the cubic through the two samples before it and the two after
 // it (Lagrange form: four points, no solve), where the cubic is beyond the
-// reading with the reading's sign; elsewhere the reading is kept (the true
-// rate is at least the clip). A run longer than `max_run` leaves the buffer
-// before it ends and is passed on as read, counted. The output lags the
-// input by max_run + 4 samples, fixed, so that every sample leaves in order.
+// reading with the reading's sign (the true rate is at least the clip);
+// elsewhere the reading is kept. A run is passed on as read, and counted,
+// when it is longer than `max_run` (it leaves the buffer before it ends),
+// when the stream starts inside it, when an outage falls in it
+// (drop_open_runs), when its samples are unevenly spaced (an interval over
+// twice another: the cubic would extrapolate) or when the cubic goes beyond
+// twice the clip (no swing turns that fast; the points are not a peak's).
+// The output lags the input by max_run + 4 samples, fixed, so that every
+// sample leaves in order. Timestamps must increase (FootNavigator drops
+// repeated and backward ones before this stage).
 //
 // Disabled (clip_radps = 0), push() returns the input at once: no delay.
 #pragma once
@@ -38,7 +44,7 @@ struct GyroClipConfig {
 
 struct GyroClipCounters {
   uint32_t runs_repaired = 0;   // per axis and run
-  uint32_t runs_too_long = 0;   // passed on as read
+  uint32_t runs_passed = 0;     // passed on as read (see above why)
   uint32_t samples_raised = 0;  // axis samples the cubic raised
 };
 
@@ -58,20 +64,26 @@ class GyroClipRepair {
   // delay() pushes back once that many have come in.
   bool push(const ImuSample<T>& sample, ImuSample<T>& out);
   const GyroClipCounters& counters() const { return counters_; }
+  // An outage: the runs open now are passed on as read (the samples after it
+  // are no continuation of the peak).
+  void drop_open_runs();
   void reset();
 
  private:
   // i-th newest sample (0: the one just pushed).
   ImuSample<T>& back(int i) { return buf_[(head_ - 1 - i + 2 * kCapacity) % kCapacity]; }
-  void repair(int axis, int run);
+  // Replaces the run ending kSide samples back; false (nothing changed)
+  // where the spacing or the cubic rules it out.
+  bool repair(int axis, int run);
 
   GyroClipConfig<T> config_;
   int delay_ = 0;
   ImuSample<T> buf_[kCapacity];
   int head_ = 0;    // slot for the next sample
   int count_ = 0;   // samples held, <= delay_
-  int run_[3] = {0, 0, 0};    // clipped samples of the open run, per axis
+  int run_[3] = {0, 0, 0};    // samples of the open run, per axis
   int after_[3] = {0, 0, 0};  // unclipped samples since that run ended
+  bool passed_[3] = {false, false, false};  // the open run is already counted as passed
   GyroClipCounters counters_;
 };
 

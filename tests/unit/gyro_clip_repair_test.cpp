@@ -1,6 +1,7 @@
 // The gyro clip repair on synthetic swing peaks: a clipped peak's lost
 // rotation comes back, unclipped data passes bit for bit, what it cannot
 // repair it passes on and counts.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -98,7 +99,7 @@ TEST(GyroClipRepair, BringsBackMostOfAClippedPeaksRotation) {
   EXPECT_GT(lost, 0.07);
   EXPECT_LT(std::fabs(left), 0.1 * lost) << "lost " << lost << " rad, left " << left;
   EXPECT_EQ(r.counters().runs_repaired, 1u);
-  EXPECT_EQ(r.counters().runs_too_long, 0u);
+  EXPECT_EQ(r.counters().runs_passed, 0u);
   for (size_t k = 0; k < fixed.size(); ++k) {
     EXPECT_EQ(fixed[k].time_us, clipped[k].time_us);
     // Only raised, only where clipped, the other axes untouched.
@@ -134,7 +135,7 @@ TEST(GyroClipRepair, RandomPeaksAtBothRatesInFloat) {
       GyroClipRepair<float> r(cfg);
       const auto fixed = run(r, clipped);
       const double lost = pitch_angle(clipped) - pitch_angle(exact);
-      if (r.counters().runs_too_long > 0) {
+      if (r.counters().runs_passed > 0) {
         // Passed on as read: exactly the clipped data.
         for (size_t k = 0; k < fixed.size(); ++k)
           ASSERT_EQ(fixed[k].gyro_b_radps, clipped[k].gyro_b_radps) << k << " of " << fixed.size() << " t " << fixed[k].time_us << " " << clipped[k].time_us;
@@ -185,7 +186,7 @@ TEST(GyroClipRepair, WhatItCannotRepairItPassesOnAndCounts) {
     GyroClipRepair<double> r(cfg);
     const auto out = run(r, clipped);
     for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, clipped[k].gyro_b_radps);
-    EXPECT_EQ(r.counters().runs_too_long, 1u);
+    EXPECT_EQ(r.counters().runs_passed, 1u);
     EXPECT_EQ(r.counters().runs_repaired, 0u);
   }
   {
@@ -197,7 +198,198 @@ TEST(GyroClipRepair, WhatItCannotRepairItPassesOnAndCounts) {
     GyroClipRepair<double> r(cfg);
     const auto out = run(r, s);
     for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, s[k].gyro_b_radps);
-    EXPECT_EQ(r.counters().runs_too_long, 1u);
+    EXPECT_EQ(r.counters().runs_passed, 1u);
+  }
+}
+
+// An offline statement of the rule, on the whole stream at once: runs are
+// clipped samples with at most one unclipped between; a run is repaired if
+// it is at most max_run long, two samples precede it and two follow it,
+// its samples (and the four points) are evenly spaced (no interval over twice
+// another) and the cubic stays within twice the clip. The arithmetic is the
+// class's, in the same order, so the outputs must match bit for bit.
+struct Reference {
+  std::vector<ImuSample<double>> out;
+  GyroClipCounters counters;
+};
+
+Reference reference_repair(std::vector<ImuSample<double>> s, double clip, int max_run) {
+  Reference r;
+  const int n = int(s.size());
+  for (int a = 0; a < 3; ++a) {
+    const std::vector<ImuSample<double>> in = s;  // points are read before any change of this axis
+    auto clipped = [&](int k) { return in[size_t(k)].gyro_b_radps(a) >= clip || in[size_t(k)].gyro_b_radps(a) <= -clip; };
+    int k = 0;
+    while (k < n) {
+      if (!clipped(k)) {
+        ++k;
+        continue;
+      }
+      const int first = k;
+      int last = k;
+      while (last + 1 < n && (clipped(last + 1) || (last + 2 < n && clipped(last + 2)))) last += clipped(last + 1) ? 1 : 2;
+      k = last + 1;
+      const int len = last - first + 1;
+      const bool decided = last + 2 < n;
+      if (len > max_run) {
+        ++r.counters.runs_passed;  // (the streams end unclipped: every run ends)
+        continue;
+      }
+      if (!decided) continue;
+      if (first < 2) {
+        ++r.counters.runs_passed;
+        continue;
+      }
+      int64_t dt_min = INT64_MAX, dt_max = 0;
+      for (int i = first - 2; i < last + 2; ++i) {
+        const int64_t dt = in[size_t(i + 1)].time_us - in[size_t(i)].time_us;
+        dt_min = std::min(dt_min, dt);
+        dt_max = std::max(dt_max, dt);
+      }
+      bool ok = dt_min > 0 && dt_max <= 2 * dt_min;
+      const int idx[4] = {first - 2, first - 1, last + 1, last + 2};
+      const int64_t t0 = in[size_t(idx[0])].time_us;
+      double t[4], y[4];
+      for (int i = 0; i < 4; ++i) {
+        t[i] = double(in[size_t(idx[i])].time_us - t0) * 1e-6;
+        y[i] = in[size_t(idx[i])].gyro_b_radps(a);
+      }
+      std::vector<double> p;
+      for (int j = last; ok && j >= first; --j) {  // the class goes newest first
+        const double tj = double(in[size_t(j)].time_us - t0) * 1e-6;
+        double v = 0;
+        for (int i = 0; i < 4; ++i) {
+          double l = 1;
+          for (int m = 0; m < 4; ++m)
+            if (m != i) l *= (tj - t[m]) / (t[i] - t[m]);
+          v += y[i] * l;
+        }
+        ok = v <= 2 * clip && v >= -2 * clip;
+        p.push_back(v);
+      }
+      if (!ok) {
+        ++r.counters.runs_passed;
+        continue;
+      }
+      ++r.counters.runs_repaired;
+      for (int j = last, q = 0; j >= first; --j, ++q) {
+        double& g = s[size_t(j)].gyro_b_radps(a);
+        if ((g > 0 && p[size_t(q)] > g) || (g < 0 && p[size_t(q)] < g)) {
+          g = p[size_t(q)];
+          ++r.counters.samples_raised;
+        }
+      }
+    }
+  }
+  r.out = s;
+  return r;
+}
+
+TEST(GyroClipRepair, MatchesTheOfflineRuleBitForBit) {
+  // Random streams: plateaus of random length on random axes and signs,
+  // single samples, runs one sample apart (merged) and two apart (not),
+  // runs at the stream's start, longer than max_run, unevenly spaced.
+  const uint32_t seed = test_seed();
+  std::mt19937 rng(seed);
+  const double clip = 9.1;
+  uint32_t repaired = 0, passed = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const int max_run = 1 + int(rng() % 14);
+    const int n = 8 + int(rng() % 60);
+    std::vector<ImuSample<double>> s(static_cast<size_t>(n));
+    int64_t t = 0;
+    for (int k = 0; k < n; ++k) {
+      t += (rng() % 20 == 0) ? int64_t(1 + rng() % 12000) : 5000;
+      s[size_t(k)].time_us = t;
+      for (int a = 0; a < 3; ++a) s[size_t(k)].gyro_b_radps(a) = -8.0 + 16.0 * double(rng() % 1000) / 1000.0;
+    }
+    for (int a = 0; a < 3; ++a) {
+      int k = int(rng() % 4);
+      while (k < n - 3) {
+        if (rng() % 3 == 0) {
+          const int len = 1 + int(rng() % (max_run + 3));
+          const double sign = rng() % 2 ? 1.0 : -1.0;
+          for (int j = k; j < std::min(k + len, n - 3); ++j)
+            s[size_t(j)].gyro_b_radps(a) = sign * (clip + 0.1 * double(rng() % 10) / 10.0);
+          k += len + 1 + int(rng() % 3);
+        } else {
+          ++k;
+        }
+      }
+    }
+    GyroClipConfig<double> cfg;
+    cfg.clip_radps = clip;
+    cfg.max_run = max_run;
+    GyroClipRepair<double> r(cfg);
+    // Flushed as run() does, and the reference sees the same padded stream.
+    std::vector<ImuSample<double>> padded = s;
+    for (int k = 0; k < r.delay(); ++k) {
+      ImuSample<double> p = padded.back();
+      p.time_us += 5000;
+      padded.push_back(p);
+    }
+    const auto got = run(r, s);
+    const Reference want = reference_repair(padded, clip, max_run);
+    for (size_t k = 0; k < s.size(); ++k) {
+      ASSERT_EQ(got[k].time_us, s[k].time_us) << "seed " << seed << " trial " << trial << " sample " << k;
+      for (int a = 0; a < 3; ++a)
+        ASSERT_EQ(got[k].gyro_b_radps(a), want.out[k].gyro_b_radps(a))
+            << "seed " << seed << " trial " << trial << " sample " << k << " axis " << a << " max_run " << max_run;
+    }
+    ASSERT_EQ(r.counters().runs_repaired, want.counters.runs_repaired) << "seed " << seed << " trial " << trial;
+    ASSERT_EQ(r.counters().runs_passed, want.counters.runs_passed) << "seed " << seed << " trial " << trial;
+    ASSERT_EQ(r.counters().samples_raised, want.counters.samples_raised) << "seed " << seed << " trial " << trial;
+    repaired += r.counters().runs_repaired;
+    passed += r.counters().runs_passed;
+  }
+  // The streams reach both outcomes often.
+  EXPECT_GT(repaired, 1000u) << "seed " << seed;
+  EXPECT_GT(passed, 1000u) << "seed " << seed;
+  std::printf("%u runs repaired, %u passed as read (seed %u)\n", repaired, passed, seed);
+}
+
+TEST(GyroClipRepair, UnevenSpacingOrAnOutagePassesTheRunAsRead) {
+  GyroClipConfig<double> cfg;
+  cfg.clip_radps = 9.1;
+  cfg.max_run = 16;
+  const auto clipped = clip(swing_peak<double>(11.0, 0.15, 200.0, 0.0, 5, nullptr), 9.15);
+  int first = -1;
+  for (size_t k = 0; k < clipped.size(); ++k)
+    if (first < 0 && clipped[k].gyro_b_radps.y() <= -9.1) first = int(k);
+  ASSERT_GT(first, 2);
+  {
+    // A before-point 1 us from the next: the cubic would shoot to -5000 rad/s.
+    auto s = clipped;
+    s[size_t(first - 2)].time_us = s[size_t(first - 1)].time_us - 1;
+    GyroClipRepair<double> r(cfg);
+    const auto out = run(r, s);
+    for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, s[k].gyro_b_radps) << k;
+    EXPECT_EQ(r.counters().runs_passed, 1u);
+    EXPECT_EQ(r.counters().runs_repaired, 0u);
+  }
+  {
+    // An outage inside the run: what follows it is no continuation.
+    GyroClipRepair<double> r(cfg);
+    std::vector<ImuSample<double>> out;
+    ImuSample<double> o;
+    for (size_t k = 0; k < clipped.size(); ++k) {
+      if (int(k) == first + 3) r.drop_open_runs();
+      if (r.push(clipped[k], o)) out.push_back(o);
+    }
+    for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, clipped[k].gyro_b_radps) << k;
+    EXPECT_EQ(r.counters().runs_passed, 1u);
+    EXPECT_EQ(r.counters().runs_repaired, 0u);
+  }
+  {
+    // A positive peak on x: the same repair with the other sign and axis.
+    auto s = clipped;
+    for (auto& x : s) x.gyro_b_radps = Vec3<double>(-x.gyro_b_radps.y(), 0.2, 0.1);
+    GyroClipRepair<double> r(cfg);
+    const auto out = run(r, s);
+    EXPECT_EQ(r.counters().runs_repaired, 1u);
+    double raised = 0;
+    for (size_t k = 0; k < out.size(); ++k) raised = std::max(raised, out[k].gyro_b_radps.x() - s[k].gyro_b_radps.x());
+    EXPECT_GT(raised, 1.0);
   }
 }
 

@@ -1,5 +1,6 @@
 // Recording CSV: strict reading with line numbers, atomic writing, and the
 // quirks of the shared development data counted, never dropped.
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -252,3 +253,48 @@ TEST(Recording, MagnetometerInstantGivesTheReadingsAge) {
 
 }  // namespace
 }  // namespace magstride
+
+namespace magstride::rec {
+namespace {
+
+// A row not after the last one the navigator took is skipped by it; the
+// evaluation must skip the same rows when it files outputs by row, also
+// after times 10, 20, 15, 18 ms (18 follows 15 but not 20). Every other row
+// keeps the estimate of a recording without those rows.
+TEST(Recording, BackwardRowsLeaveTheOtherRowsWhereTheyBelong) {
+  auto csv = [](bool glitch) {
+    std::string s = "t_s,ax_mps2,ay_mps2,az_mps2,gx_radps,gy_radps,gz_radps\n";
+    char line[160];
+    for (int k = 0; k < 400; ++k) {
+      const double t = 0.01 * k;
+      // Still for 1.5 s (the alignment), then turning about z.
+      const double wz = t < 1.5 ? 0.0 : 0.5 + 0.1 * std::sin(7 * t);
+      std::snprintf(line, sizeof line, "%.6f,0.1,-0.2,9.8,0,0,%.6f\n", t, wz);
+      s += line;
+      if (glitch && k == 250) s += "2.495000,0.1,-0.2,9.8,0,0,3.0\n2.498000,0.1,-0.2,9.8,0,0,3.0\n";
+    }
+    return s;
+  };
+  Recording clean, glitched;
+  std::string err;
+  ASSERT_TRUE(load_recording(write_file("rows_clean.csv", csv(false)), clean, err)) << err;
+  ASSERT_TRUE(load_recording(write_file("rows_glitch.csv", csv(true)), glitched, err)) << err;
+  ASSERT_EQ(glitched.rows, clean.rows + 2);
+  eval::EvalOptions opt;
+  eval::EvalResult a, b;
+  ASSERT_TRUE(eval::evaluate(clean, opt, a, err)) << err;
+  ASSERT_TRUE(eval::evaluate(glitched, opt, b, err)) << err;
+  const auto& ya = a.feet[1].yaw_nav_rad;
+  const auto& yb = b.feet[1].yaw_nav_rad;
+  int compared = 0;
+  for (size_t k = 0; k + 30 < ya.size(); ++k) {  // the last look-ahead carries forward
+    const size_t kb = k <= 250 ? k : k + 2;
+    EXPECT_EQ(ya[k], yb[kb]) << "row " << k;
+    compared += ya[k] != 0.0;
+  }
+  EXPECT_GT(compared, 150);
+  EXPECT_EQ(b.feet[1].counters.negative_dt, 2u);
+}
+
+}  // namespace
+}  // namespace magstride::rec

@@ -80,25 +80,30 @@ int main(int argc, char** argv) {
     }
     for (const auto& f : recs[i].feet) samples += f.present ? recs[i].rows : 0;
   }
+  // The evaluation's own configuration (its rate from the median interval,
+  // adaptive detector, fast-gait window, the sensor's .nav: the GX5-25's
+  // gyro clip repair), in the firmware's float; set up before the clock.
+  std::vector<PipelineConfig<float>> cfgs;
+  for (const auto& rc : recs) {
+    eval::EvalOptions opt;
+    std::string nav_path;
+    if (!eval::recording_params(rc, std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav", opt.params, nav_path,
+                                err)) {
+      std::fprintf(stderr, "magstride-bench-files: %s\n", err.c_str());
+      return 2;
+    }
+    const double dt = eval::median_dt_s(rc.time_us);
+    const double rate = dt > 0 ? std::min(1.0 / dt, 1000.0) : 1000.0;
+    cfgs.push_back(cast_config<float>(eval::default_config(opt, rate)));
+    for (int f = 0; f < kFootCount; ++f) cfgs.back().foot_present[f] = rc.feet[f].present;
+  }
   double best = 1e300;
   for (int r = 0; r < reps; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
     double sink = 0.0;
-    for (const auto& rc : recs) {
-      double rate = 1.0 / std::max(1e-6, double(rc.time_us[1] - rc.time_us[0]) * 1e-6);
-      // The evaluation's own configuration (adaptive detector, its fast-gait
-      // window, the sensor's .nav: the GX5-25's gyro clip repair), in the
-      // firmware's float.
-      eval::EvalOptions opt;
-      std::string nav_path;
-      if (!eval::recording_params(rc, std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav", opt.params, nav_path,
-                                  err)) {
-        std::fprintf(stderr, "magstride-bench-files: %s\n", err.c_str());
-        return 2;
-      }
-      const PipelineConfig<double> cd = eval::default_config(opt, std::min(rate, 1000.0));
-      PipelineConfig<float> cfg = cast_config<float>(cd);
-      for (int f = 0; f < kFootCount; ++f) cfg.foot_present[f] = rc.feet[f].present;
+    for (size_t i = 0; i < recs.size(); ++i) {
+      const auto& rc = recs[i];
+      const PipelineConfig<float>& cfg = cfgs[i];
       NavPipeline<float> nav(cfg);
       PipelineInput<float> in;
       for (size_t k = 0; k < rc.rows; ++k) {

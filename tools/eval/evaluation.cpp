@@ -15,13 +15,6 @@
 
 namespace magstride::eval {
 
-namespace {
-
-using Eigen::Vector3d;
-using nlohmann::json;
-
-json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-
 double median_dt_s(const std::vector<int64_t>& t) {
   std::vector<int64_t> d;
   for (size_t i = 1; i < t.size(); ++i)
@@ -30,6 +23,13 @@ double median_dt_s(const std::vector<int64_t>& t) {
   std::nth_element(d.begin(), d.begin() + long(d.size() / 2), d.end());
   return double(d[d.size() / 2]) * 1e-6;
 }
+
+namespace {
+
+using Eigen::Vector3d;
+using nlohmann::json;
+
+json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 template <typename T>
 void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg_d,
@@ -47,13 +47,18 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     tr.stance.assign(n, 0);
     tr.still.assign(n, 0);
   }
-  // Outputs lag the inputs by the detector's look-ahead (FootNavigator::delay);
+  // Outputs lag the inputs by the navigator's delay (FootNavigator::delay:
+  // the detector's look-ahead, the gyro clip repair's when on);
   // each output is stored at the index of the sample it is about, and rows no
   // output covered (skipped repeats, NaN rows, the last look-ahead) carry the
   // previous estimate forward.
   std::vector<size_t> pushed[kFootCount];
   std::vector<uint8_t> filled[kFootCount];
   for (int f = 0; f < kFootCount; ++f) filled[f].assign(n, 0);
+  // The navigator skips a sample not after the last one it took (not the
+  // previous row: after 10, 20, 15 ms a row at 18 ms is skipped too).
+  bool have_last = false;
+  int64_t last_us = 0;
   PipelineInput<T> in;
   for (size_t k = 0; k < n; ++k) {
     in.time_us = rec.time_us[k];
@@ -66,7 +71,11 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
       usable &= rec.feet[f].accel_mps2[k].allFinite() && rec.feet[f].gyro_radps[k].allFinite();
     }
     if (!usable) continue;  // counted by the reader
-    const bool repeat = k > 0 && rec.time_us[k] <= rec.time_us[k - 1];
+    const bool repeat = have_last && rec.time_us[k] <= last_us;
+    if (!repeat) {
+      have_last = true;
+      last_us = rec.time_us[k];
+    }
     in.mag_valid = rec.feet[1].has_mag && rec.feet[1].mag_uT[k].allFinite();
     if (in.mag_valid) in.mag_uT = rec.feet[1].mag_uT[k].template cast<T>();
     in.mag_age_us = in.mag_valid ? rec::mag_age_us(rec, k) : 0;
@@ -350,7 +359,7 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         cfg.relpose.fit.variant = value != 0.0 ? FitVariant::kGeomagneticResidual : FitVariant::kFieldMatching;
       } else if (name == "gyro_clip_max_run_s") {
         const long run = std::lround(value * rate_hz);
-        f.gyro_clip.max_run = static_cast<int>(run < 1 ? 1 : (run > 32 ? 32 : run));
+        f.gyro_clip.max_run = static_cast<int>(run < 1 ? 1 : (run > GyroClipRepair<double>::kMaxRun ? GyroClipRepair<double>::kMaxRun : run));
       } else if (name == "rocker") {
         rocker = value != 0.0;
       } else if (double* slot = param_slot(f, name)) {
@@ -601,7 +610,7 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
     fj["counters"] = {{"samples", tr.counters.samples}, {"zero_dt", tr.counters.zero_dt},
                       {"negative_dt", tr.counters.negative_dt}, {"zupt_samples", tr.counters.zupts},
                       {"gyro_clip_runs_repaired", tr.gyro_clip.runs_repaired},
-                      {"gyro_clip_runs_too_long", tr.gyro_clip.runs_too_long},
+                      {"gyro_clip_runs_passed", tr.gyro_clip.runs_passed},
                       {"gyro_clip_samples_raised", tr.gyro_clip.samples_raised}};
     tr.pos_world_m = tr.pos_nav_m;
     double distance = NAN;

@@ -32,6 +32,10 @@ struct EvalOptions {
   std::string sensor_params_dir;
 };
 
+// Median of the positive sample intervals, s (0 if none): the evaluation's
+// sample rate is its inverse.
+double median_dt_s(const std::vector<int64_t>& t_us);
+
 // The per-sensor parameter set for a sensor model: its path and overrides, or
 // an empty path when none matches; false with `error` on a malformed file.
 bool find_sensor_params(const std::string& dir, const std::string& model, std::string& path,
