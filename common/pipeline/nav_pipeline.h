@@ -73,7 +73,7 @@ class NavPipeline {
   PipelineConfig<T> config_;
   FootNavigator<T> feet_[kFootCount];
   RelPoseCorrector<T> corrector_;
-  // Magnetometer readings delayed like the feet's outputs (detector look-ahead).
+  // Magnetometer readings delayed like the feet's outputs (FootNavigator::delay).
   Vec3<T> mag_fifo_[FootNavigator<T>::kMaxDelay + 1];
   bool mag_valid_fifo_[FootNavigator<T>::kMaxDelay + 1] = {};
   int32_t mag_age_fifo_[FootNavigator<T>::kMaxDelay + 1] = {};
