@@ -93,30 +93,32 @@ FootOutput<T> FootNavigator<T>::step_impl(const ImuSample<T>& sample, int still_
   have_input_ = true;
   last_input_us_ = sample.time_us;
 
-  // The clip repair (when on) releases the sample clip_repair_.delay() back.
-  ImuSample<T> repaired;
-  if (!clip_repair_.push(sample, repaired)) {
+  // While the look-ahead fills: no output yet.
+  const auto filling = [&sample] {
     FootOutput<T> out;
     out.time_us = sample.time_us;
     out.valid = false;
     return out;
+  };
+  // The clip repair (when on) releases the sample clip_repair_.delay() back;
+  // off, the sample goes on as it is (no copy on the hot path).
+  const ImuSample<T>* in = &sample;
+  ImuSample<T> repaired;
+  if (clip_repair_.enabled()) {
+    if (!clip_repair_.push(sample, repaired)) return filling();
+    in = &repaired;
   }
-  bool still = detector_.push(repaired);
+  bool still = detector_.push(*in);
   // The detector's window ends at this sample; with a centred window its
   // decision is about the sample `detector_delay_` steps further back, which
   // is processed now. An override is about that same delayed sample (the
   // caller's labels are indexed like the outputs, delay() back).
   if (still_override >= 0) still = still_override != 0;
   const int len = detector_delay_ + 1;
-  fifo_[fifo_head_] = repaired;
+  fifo_[fifo_head_] = *in;
   fifo_head_ = (fifo_head_ + 1) % len;
   if (fifo_count_ < len) ++fifo_count_;
-  if (fifo_count_ < len) {
-    FootOutput<T> out;
-    out.time_us = sample.time_us;
-    out.valid = false;
-    return out;
-  }
+  if (fifo_count_ < len) return filling();
   last_out_ = process(fifo_[fifo_head_], still);
   return last_out_;
 }

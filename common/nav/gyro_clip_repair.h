@@ -80,7 +80,7 @@ class GyroClipRepair {
   int delay_ = 0;
   ImuSample<T> buf_[kCapacity];
   int head_ = 0;    // slot for the next sample
-  int count_ = 0;   // samples held, <= delay_
+  int count_ = 0;   // samples held, <= delay_ + 1
   int run_[3] = {0, 0, 0};    // samples of the open run, per axis
   int after_[3] = {0, 0, 0};  // unclipped samples since that run ended
   bool passed_[3] = {false, false, false};  // the open run is already counted as passed

@@ -11,6 +11,12 @@ int detector_window_samples(double seconds, double rate_hz) {
   return static_cast<int>(w < 3 ? 3 : (w > 31 ? 31 : w));
 }
 
+int gyro_clip_run_samples(double seconds, double rate_hz) {
+  const long run = std::lround(seconds * rate_hz);
+  constexpr long kMax = GyroClipRepair<double>::kMaxRun;
+  return static_cast<int>(run < 1 ? 1 : (run > kMax ? kMax : run));
+}
+
 PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_rad) {
   PipelineConfig<double> cfg;
   for (auto& f : cfg.foot) {
@@ -36,8 +42,7 @@ PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_r
     // The gyro clip repair stays off (clip_radps 0) unless a sensor's range
     // is reached in walking (tools/params/nav/*.nav); when on, a clipped run
     // may last 80 ms: the PyShoe GX5-25's longest are 12 samples at 200 Hz.
-    const long run = std::lround(0.08 * rate_hz);
-    f.gyro_clip.max_run = static_cast<int>(run < 1 ? 1 : (run > GyroClipRepair<double>::kMaxRun ? GyroClipRepair<double>::kMaxRun : run));
+    f.gyro_clip.max_run = gyro_clip_run_samples(0.08, rate_hz);
   }
   return cfg;
 }

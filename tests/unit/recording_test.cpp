@@ -135,6 +135,13 @@ TEST(SensorParams, MatchedByModelAndCheckedByName) {
   }
   EXPECT_FALSE(eval::find_sensor_params(dir, "Other IMU", path, p, err));
   EXPECT_NE(err.find("b.nav: unknown parameter 'no_such_parameter'"), std::string::npos) << err;
+  {
+    // A value the parameter does not take is refused as --set refuses it.
+    std::ofstream f(dir + "/b.nav");
+    f << "sensor_match = Other\ngyro_clip = -9.1\n";
+  }
+  EXPECT_FALSE(eval::find_sensor_params(dir, "Other IMU", path, p, err));
+  EXPECT_NE(err.find("b.nav: gyro_clip must be 0 (off) or a positive rate"), std::string::npos) << err;
   EXPECT_FALSE(eval::find_sensor_params(dir + "/missing", "Other IMU", path, p, err));
   std::filesystem::remove_all(dir);
 }

@@ -151,9 +151,8 @@ int main(int argc, char** argv) {
       const std::string name = kv.substr(0, eq);
       if (!eval::is_known_param(name)) die("--set: unknown parameter '" + name + "' (see --help)");
       const double value = number(kv.substr(eq + 1));
-      if ((name == "gyro_clip" && value < 0) || (name == "gyro_clip_max_run_s" && !(value > 0)))
-        die("--set " + name + ": must be " + (name == "gyro_clip" ? "0 (off) or a positive rate" : "positive") +
-            ", got '" + kv.substr(eq + 1) + "'");
+      std::string why;
+      if (!eval::param_value_ok(name, value, why)) die("--set " + name + ": " + why + ", got '" + kv.substr(eq + 1) + "'");
       opt.params.emplace_back(name, value);
     }
     else if (!a.empty() && a[0] == '-') die("unknown option '" + a + "' (see --help)");

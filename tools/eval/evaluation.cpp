@@ -302,6 +302,18 @@ bool is_known_param(const std::string& name) {
   return false;
 }
 
+bool param_value_ok(const std::string& name, double value, std::string& why) {
+  if (name == "gyro_clip" && value < 0) {
+    why = "must be 0 (off) or a positive rate";
+    return false;
+  }
+  if (name == "gyro_clip_max_run_s" && !(value > 0)) {
+    why = "must be positive";
+    return false;
+  }
+  return true;
+}
+
 PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
   PipelineConfig<double> cfg = default_pipeline_config(rate_hz, opt.latitude_deg * M_PI / 180.0);
   for (auto& f : cfg.foot) {
@@ -358,8 +370,7 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
       } else if (name == "fit_variant") {
         cfg.relpose.fit.variant = value != 0.0 ? FitVariant::kGeomagneticResidual : FitVariant::kFieldMatching;
       } else if (name == "gyro_clip_max_run_s") {
-        const long run = std::lround(value * rate_hz);
-        f.gyro_clip.max_run = static_cast<int>(run < 1 ? 1 : (run > GyroClipRepair<double>::kMaxRun ? GyroClipRepair<double>::kMaxRun : run));
+        f.gyro_clip.max_run = gyro_clip_run_samples(value, rate_hz);
       } else if (name == "rocker") {
         rocker = value != 0.0;
       } else if (double* slot = param_slot(f, name)) {
@@ -470,12 +481,19 @@ bool find_sensor_params(const std::string& dir, const std::string& model, std::s
         error = f + ": unknown parameter '" + k + "' (magstride-eval --help lists them)";
         return false;
       }
+      double value;
       try {
-        params.emplace_back(k, pf.number(k));  // its error names the file, the key and the value
+        value = pf.number(k);  // its error names the file, the key and the value
       } catch (const std::exception& e) {
         error = e.what();
         return false;
       }
+      std::string why;
+      if (!param_value_ok(k, value, why)) {
+        error = f + ": " + k + " " + why;
+        return false;
+      }
+      params.emplace_back(k, value);
     }
     path = f;
     return true;

@@ -47,6 +47,9 @@ bool read_zv_labels(const std::string& path, const std::string& column, std::vec
 
 // Names accepted by EvalOptions::params; returns false for an unknown name.
 bool is_known_param(const std::string& name);
+// Whether `value` is one `name` takes (the same check for --set and a .nav):
+// false with what it must be in `why`.
+bool param_value_ok(const std::string& name, double value, std::string& why);
 const std::vector<std::string>& param_names();
 
 // Default configuration for a sample rate (window scaled to ~12 ms).
