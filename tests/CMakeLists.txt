@@ -30,7 +30,7 @@ magstride_test(sim_tests
   unit/scenario_test.cpp)
 magstride_test(recording_tests unit/recording_test.cpp)
 magstride_test(calib_tests unit/calib_test.cpp unit/relpose_ceres_test.cpp)
-magstride_test(firmware_tests unit/driver_test.cpp integration/fault_injection_test.cpp)
+magstride_test(firmware_tests unit/driver_test.cpp integration/fault_injection_test.cpp integration/sil_replay_test.cpp)
 target_link_libraries(firmware_tests PRIVATE magstride_app magstride_emul)
 target_compile_definitions(firmware_tests PRIVATE MAGSTRIDE_SILPACK_EXE="$<TARGET_FILE:magstride-sil-pack>")
 add_dependencies(firmware_tests magstride-sil-pack)

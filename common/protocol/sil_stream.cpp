@@ -38,6 +38,9 @@ bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h) {
   t.magnet_moment_Am2 = get_f32(p + 56);
   t.records = get_u32(p + 60);
   for (int i = 0; i < 3; ++i) t.forefoot_lever_b_m[i] = get_f32(p + 64 + 4 * i);
+  t.gyro_clip_mradps = get_u16(p + 76);
+  t.gyro_clip_max_run = get_u16(p + 78);
+  if (t.gyro_clip_max_run > GyroClipRepair<float>::kMaxRun) return false;
   if (!(t.rate_hz > 10.f && t.rate_hz < 10000.f) || !std::isfinite(t.latitude_rad) || t.mode > 3 ||
       (t.feet_present & ~3u) != 0 || t.feet_present == 0 || !finite3(t.magnet_pos_left_body_m) ||
       !finite3(t.magnet_axis_left_body) || !finite3(t.magnetometer_pos_right_body_m) ||
@@ -66,6 +69,8 @@ void encode_sil_header(const SilHeader& h, uint8_t out[SilHeader::kBytes]) {
   put_f32(out + 56, h.magnet_moment_Am2);
   put_u32(out + 60, h.records);
   for (int i = 0; i < 3; ++i) put_f32(out + 64 + 4 * i, h.forefoot_lever_b_m[i]);
+  put_u16(out + 76, h.gyro_clip_mradps);
+  put_u16(out + 78, h.gyro_clip_max_run);
 }
 
 bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in) {
@@ -125,7 +130,13 @@ PipelineConfig<float> sil_pipeline_config(const SilHeader& h) {
   c.relpose.magnet_moment_Am2 = double(h.magnet_moment_Am2);
   const Eigen::Vector3d lever(double(h.forefoot_lever_b_m[0]), double(h.forefoot_lever_b_m[1]),
                               double(h.forefoot_lever_b_m[2]));
-  for (auto& foot : c.foot) foot.forefoot_lever_b_m = lever;
+  for (auto& foot : c.foot) {
+    foot.forefoot_lever_b_m = lever;
+    // As magstride-eval sets it from the sensor's .nav (mrad/s here: 9.1
+    // rad/s travels as 9100 and arrives as the same float).
+    foot.gyro_clip.clip_radps = double(h.gyro_clip_mradps) / 1000.0;
+    if (h.gyro_clip_max_run > 0) foot.gyro_clip.max_run = h.gyro_clip_max_run;
+  }
   return cast_config<float>(c);
 }
 

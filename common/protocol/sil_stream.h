@@ -13,7 +13,12 @@
 //   44 3 x f32 magnetometer position in the right IMU body [m]
 //   56 f32 magnet moment [A m^2]      60 u32 record count
 //   64 3 x f32 forefoot lever in each IMU body [m] (the rocker ZUPT's: the
-//      boot's geometry; zero: the plain ZUPT)    76 4 zero
+//      boot's geometry; zero: the plain ZUPT)
+//   76 u16 gyro clip level [mrad/s] (GyroClipRepair; 0: off)
+//   78 u16 gyro clip's longest run [samples] (1..GyroClipRepair::kMaxRun;
+//      0: the default, 80 ms at the stream's rate)
+// Bytes 76-79 were zero before the gyro clip fields (2026-12-14, ninth
+// session), which reads as "off": such streams decode as they did.
 // Version 1 (64 bytes, before the lever) is refused: its streams are made on
 // the fly from recordings by magstride-sil-pack, none is kept.
 // Record (72 bytes):
@@ -44,6 +49,8 @@ struct SilHeader {
   float magnet_moment_Am2 = 0.f;
   uint32_t records = 0;
   float forefoot_lever_b_m[3] = {0, 0, 0};
+  uint16_t gyro_clip_mradps = 0;
+  uint16_t gyro_clip_max_run = 0;
 };
 
 // False for a wrong magic/version/size or non-finite values.
@@ -55,7 +62,8 @@ bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in);
 void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kRecordBytes]);
 
 // The pipeline configuration a stream asks for: the shared defaults, the
-// stream's rate, latitude, mode, magnet geometry, fit delay and boot lever.
+// stream's rate, latitude, mode, magnet geometry, fit delay, boot lever and
+// gyro clip repair.
 PipelineConfig<float> sil_pipeline_config(const SilHeader& h);
 
 }  // namespace magstride

@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include "common/pipeline/pipeline_defaults.h"
 #include "common/protocol/sil_stream.h"
 #include "host/recording/recording.h"
 #include "tools/eval/evaluation.h"
@@ -235,6 +236,38 @@ TEST(SilStream, HeaderCarriesTheForefootLever) {
   std::memcpy(v1, b, sizeof b);
   std::memcpy(v1 + 68, &nan, 4);
   EXPECT_FALSE(decode_sil_header(v1, sizeof v1, o));
+}
+
+// Bytes 76-79 carry the gyro clip repair (u16 mrad/s, u16 longest run);
+// zero, as every stream before them wrote, is off with the default run.
+TEST(SilStream, HeaderCarriesTheGyroClipRepair) {
+  SilHeader h;
+  h.rate_hz = 200.f;
+  h.gyro_clip_mradps = 9100;
+  h.gyro_clip_max_run = 12;
+  uint8_t b[SilHeader::kBytes];
+  encode_sil_header(h, b);
+  EXPECT_EQ(b[76] | (b[77] << 8), 9100);
+  EXPECT_EQ(b[78] | (b[79] << 8), 12);
+  SilHeader o;
+  ASSERT_TRUE(decode_sil_header(b, sizeof b, o));
+  EXPECT_EQ(o.gyro_clip_mradps, 9100);
+  EXPECT_EQ(o.gyro_clip_max_run, 12);
+  PipelineConfig<float> cfg = sil_pipeline_config(o);
+  for (const auto& foot : cfg.foot) {
+    EXPECT_EQ(foot.gyro_clip.clip_radps, 9.1f);  // the float magstride-eval gets from 9.1
+    EXPECT_EQ(foot.gyro_clip.max_run, 12);
+  }
+  std::memset(b + 76, 0, 4);
+  ASSERT_TRUE(decode_sil_header(b, sizeof b, o));
+  cfg = sil_pipeline_config(o);
+  const PipelineConfig<float> defaults = cast_config<float>(default_pipeline_config(200.0, 0.0));
+  for (int f = 0; f < kFootCount; ++f) {
+    EXPECT_EQ(cfg.foot[f].gyro_clip.clip_radps, 0.f);
+    EXPECT_EQ(cfg.foot[f].gyro_clip.max_run, defaults.foot[f].gyro_clip.max_run);
+  }
+  b[78] = GyroClipRepair<float>::kMaxRun + 1;  // longer than the repair can hold
+  EXPECT_FALSE(decode_sil_header(b, sizeof b, o));
 }
 
 TEST(Recording, MagnetometerInstantGivesTheReadingsAge) {

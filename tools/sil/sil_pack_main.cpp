@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "common/pipeline/pipeline_defaults.h"
 #include "common/protocol/sil_stream.h"
 #include "host/recording/recording.h"
 #include "tools/eval/evaluation.h"
@@ -21,8 +22,8 @@ const char* kUsage = R"(usage: magstride-sil-pack RECORDING.csv -o STREAM.bin [o
 
 Packs a recording into the firmware's SIL stream: header (rate, latitude,
 correction mode, magnet geometry from the sidecar, the rocker ZUPT's forefoot
-lever as magstride-eval takes it: the sidecar's boot, then the sensor's .nav in
-tools/params/nav), then one 72-byte record per sample with both IMUs and the
+lever and the gyro clip repair as magstride-eval takes them: the sidecar's boot,
+then the sensor's .nav in tools/params/nav), then one 72-byte record per sample with both IMUs and the
 magnetometer.
 
   -o, --output FILE   output stream (written atomically)
@@ -103,9 +104,22 @@ int main(int argc, char** argv) {
     if (!eval::recording_params(r, std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav", params, nav_path, err))
       die(err, 1);
     const char* keys[3] = {"forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z"};
-    for (const auto& kv : params)
+    for (const auto& kv : params) {
       for (int i = 0; i < 3; ++i)
         if (kv.first == keys[i]) h.forefoot_lever_b_m[i] = static_cast<float>(kv.second);
+      // The gyro clip repair, as magstride-eval sets it from the same file
+      // (eval::param_value_ok has checked the values' signs already).
+      if (kv.first == "gyro_clip") {
+        const double mrad = kv.second * 1000.0;
+        if (!(mrad <= 65535.0) || std::fabs(mrad - std::round(mrad)) > 1e-6)
+          die(nav_path + ": gyro_clip = " + std::to_string(kv.second) +
+                  " does not fit the stream's field (whole mrad/s, at most 65.535 rad/s)",
+              1);
+        h.gyro_clip_mradps = static_cast<uint16_t>(std::lround(mrad));
+      } else if (kv.first == "gyro_clip_max_run_s") {
+        h.gyro_clip_max_run = static_cast<uint16_t>(gyro_clip_run_samples(kv.second, double(h.rate_hz)));
+      }
+    }
   }
   std::vector<uint8_t> body;
   size_t skipped = 0;
@@ -147,7 +161,10 @@ int main(int argc, char** argv) {
     std::remove(tmp.c_str());
     die(out_path + ": write failed", 1);
   }
-  std::fprintf(stderr, "magstride-sil-pack: %u records at %.1f Hz, mode %s, fit delay %d (%zu NaN rows skipped)\n",
-               h.records, double(h.rate_hz), mode.c_str(), delay, skipped);
+  std::fprintf(stderr,
+               "magstride-sil-pack: %u records at %.1f Hz, mode %s, fit delay %d, gyro clip %.3f rad/s%s (%zu NaN rows "
+               "skipped)\n",
+               h.records, double(h.rate_hz), mode.c_str(), delay, double(h.gyro_clip_mradps) / 1000.0,
+               h.gyro_clip_mradps == 0 ? " (off)" : "", skipped);
   return 0;
 }

@@ -1,0 +1,123 @@
+// A real recording replayed through the firmware (the SIL stream, the
+// emulated drivers, the app, as both ports run it) must be navigated with the
+// parameters magstride-eval gives it. The PyShoe 3DM-GX5-25 clips its gyro in
+// the swing (tools/params/nav/3dm-gx5-25.nav): the stream's header carries
+// the clip repair, and the firmware repairs the same runs the evaluation does.
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include "common/protocol/sil_stream.h"
+#include "firmware/app/nav_app.h"
+#include "firmware/app/sil_source.h"
+#include "host/recording/recording.h"
+#include "tools/eval/evaluation.h"
+
+namespace magstride {
+namespace {
+
+class BytesReader : public ByteReader {
+ public:
+  explicit BytesReader(const std::vector<uint8_t>& d) : d_(d) {}
+  size_t read(void* buf, size_t n) override {
+    const size_t k = n < d_.size() - at_ ? n : d_.size() - at_;
+    std::memcpy(buf, d_.data() + at_, k);
+    at_ += k;
+    return k;
+  }
+
+ private:
+  const std::vector<uint8_t>& d_;
+  size_t at_ = 0;
+};
+
+// 20 clipped runs on the right foot's gyro (docs/navigation.md, "Gyro clipping").
+const char* kTrial = "pyshoe_vicon/2017-11-22-11-36-45.csv";
+
+std::vector<uint8_t> pack(const std::string& csv, const std::string& extra) {
+  const std::string bin = ::testing::TempDir() + "/sil_replay_" + std::to_string(::getpid()) + ".bin";
+  const std::string cmd = std::string(MAGSTRIDE_SILPACK_EXE) + " " + csv + " -o " + bin + extra + " 2>/dev/null";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  std::ifstream f(bin, std::ios::binary);
+  std::vector<uint8_t> d((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  std::remove(bin.c_str());
+  return d;
+}
+
+struct Replay {
+  GyroClipCounters clip;
+  uint32_t samples = 0;
+  Vec3<float> end = Vec3<float>::Zero();
+};
+
+Replay replay(const std::vector<uint8_t>& stream) {
+  Replay r;
+  SilHeader h;
+  if (!decode_sil_header(stream.data(), stream.size(), h)) {
+    ADD_FAILURE() << "bad header";
+    return r;
+  }
+  const std::vector<uint8_t> records(stream.begin() + SilHeader::kBytes, stream.end());
+  BytesReader reader(records);
+  SilSensorSource source(&reader, static_cast<uint32_t>(1e6f / h.rate_hz + 0.5f), nullptr);
+  PipelineConfig<float> cfg = sil_pipeline_config(h);
+  cfg.relpose.fit_in_step = false;
+  NavApp app(cfg, AppOptions(), &source);
+  EXPECT_EQ(source.init(), 0);
+  while (app.cycle()) app.background();
+  EXPECT_FALSE(source.stream_error());
+  r.clip = app.pipeline().foot(kRightFoot).gyro_clip_counters();
+  r.samples = app.samples();
+  r.end = app.pipeline().foot(kRightFoot).state().pos_n_m;
+  return r;
+}
+
+TEST(SilReplay, AClippingGyroIsRepairedInTheFirmwareAsInTheEvaluation) {
+  const std::string csv = std::string(MAGSTRIDE_TEST_DATA_DIR) + "/" + kTrial;
+  if (!std::filesystem::exists(csv)) GTEST_SKIP() << csv << " not here";
+  const std::vector<uint8_t> stream = pack(csv, " --mode classical");
+  SilHeader h;
+  ASSERT_TRUE(decode_sil_header(stream.data(), stream.size(), h));
+  EXPECT_EQ(h.gyro_clip_mradps, 9100);  // the .nav's 9.1 rad/s
+  EXPECT_EQ(h.gyro_clip_max_run, 0);    // the .nav leaves the longest run at its default
+  const PipelineConfig<float> cfg = sil_pipeline_config(h);
+  EXPECT_EQ(cfg.foot[kRightFoot].gyro_clip.clip_radps, 9.1f);
+  EXPECT_EQ(cfg.foot[kRightFoot].gyro_clip.max_run, 16);  // 80 ms at 200 Hz
+
+  rec::Recording rec;
+  std::string err;
+  ASSERT_TRUE(rec::load_recording(csv, rec, err)) << err;
+  eval::EvalOptions opt;
+  opt.sensor_params_dir = std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav";
+  eval::EvalResult ev;
+  ASSERT_TRUE(eval::evaluate(rec, opt, ev, err)) << err;
+  const GyroClipCounters& want = ev.feet[kRightFoot].gyro_clip;
+  ASSERT_GT(want.runs_repaired, 10u);
+
+  const Replay fw = replay(stream);
+  EXPECT_EQ(fw.samples, rec.rows);
+  // The drivers' LSBs move readings by less than the plateau's margin over
+  // the clip level, so the same runs are found and raised.
+  EXPECT_EQ(fw.clip.runs_repaired, want.runs_repaired);
+  EXPECT_EQ(fw.clip.runs_passed, want.runs_passed);
+  EXPECT_EQ(fw.clip.samples_raised, want.samples_raised);
+
+  // A stream without the field (bytes 76-79 zero, as written before it) runs
+  // without the repair, and ends elsewhere: the field is what carries it.
+  std::vector<uint8_t> old = stream;
+  std::memset(old.data() + 76, 0, 4);
+  const Replay off = replay(old);
+  EXPECT_EQ(off.clip.runs_repaired, 0u);
+  EXPECT_GT((off.end - fw.end).norm(), 0.005f) << "the repair moved the end by less than 5 mm";
+}
+
+}  // namespace
+}  // namespace magstride
