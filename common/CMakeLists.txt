@@ -4,7 +4,7 @@ add_library(magstride_common STATIC
   nav/error_state_filter.cpp
   nav/zero_velocity_detector.cpp
   nav/stance_segmenter.cpp
-  nav/gyro_clip_repair.cpp
+  nav/clip_repair.cpp
   nav/foot_navigator.cpp
   pipeline/nav_pipeline.cpp
   pipeline/pipeline_defaults.cpp

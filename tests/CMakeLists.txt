@@ -19,7 +19,7 @@ endfunction()
 magstride_test(nav_unit_tests
   unit/strapdown_test.cpp
   unit/detector_test.cpp
-  unit/gyro_clip_repair_test.cpp
+  unit/clip_repair_test.cpp
   unit/filter_test.cpp
   unit/field_test.cpp
   unit/relpose_test.cpp

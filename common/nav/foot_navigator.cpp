@@ -17,7 +17,7 @@ template <typename T>
 FootNavigator<T>::FootNavigator(const FootNavConfig<T>& config)
     : config_(config),
       strapdown_(config.strapdown),
-      clip_repair_(config.gyro_clip),
+      clip_repair_(config.clip),
       detector_(centred_detector_config(config)),
       segmenter_(config.stance),
       filter_(config.noise),

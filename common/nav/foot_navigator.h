@@ -18,7 +18,7 @@
 
 #include "common/eigen.h"
 #include "common/nav/error_state_filter.h"
-#include "common/nav/gyro_clip_repair.h"
+#include "common/nav/clip_repair.h"
 #include "common/nav/stance_segmenter.h"
 #include "common/nav/strapdown.h"
 #include "common/nav/zero_velocity_detector.h"
@@ -30,7 +30,7 @@ struct FootNavConfig {
   StrapdownConfig<T> strapdown;
   DetectorConfig<T> detector;
   StanceSegmenterConfig stance;
-  GyroClipConfig<T> gyro_clip;  // off by default (clip_radps 0)
+  ClipRepairConfig<T> clip;  // off by default (every level 0)
   FilterNoise<T> noise;
   int64_t align_us = 1000000;
   int64_t align_min_us = 200000;
@@ -104,12 +104,13 @@ class FootNavigator {
   // runs so that its statistic and delay stay as usual.
   FootOutput<T> step(const ImuSample<T>& sample, bool still_override);
   // Samples between the newest input and the sample an output is about: the
-  // gyro clip repair's delay plus half the centred detector window. Both
+  // clip repair's delay plus half the centred detector window. Both
   // feet of a NavPipeline must have the same (the pipeline pairs their
   // outputs sample for sample and delays the magnetometer by the right's).
   int delay() const { return delay_; }
-  static constexpr int kMaxDelay = GyroClipRepair<T>::kCapacity + ZeroVelocityDetector<T>::kMaxWindow / 2;
-  const GyroClipCounters& gyro_clip_counters() const { return clip_repair_.counters(); }
+  static constexpr int kMaxDelay = ClipRepair<T>::kCapacity + ZeroVelocityDetector<T>::kMaxWindow / 2;
+  const ClipCounters& gyro_clip_counters() const { return clip_repair_.gyro_counters(); }
+  const ClipCounters& accel_clip_counters() const { return clip_repair_.accel_counters(); }
 
   // The IMU was lost (a link outage) after the last sample given; the next
   // one comes after the gap. Nothing is integrated across it: the foot
@@ -143,7 +144,7 @@ class FootNavigator {
 
   FootNavConfig<T> config_;
   Strapdown<T> strapdown_;
-  GyroClipRepair<T> clip_repair_;
+  ClipRepair<T> clip_repair_;
   ZeroVelocityDetector<T> detector_;
   StanceSegmenter segmenter_;
   ErrorStateFilter<T> filter_;

@@ -11,9 +11,9 @@ int detector_window_samples(double seconds, double rate_hz) {
   return static_cast<int>(w < 3 ? 3 : (w > 31 ? 31 : w));
 }
 
-int gyro_clip_run_samples(double seconds, double rate_hz) {
+int clip_run_samples(double seconds, double rate_hz) {
   const long run = std::lround(seconds * rate_hz);
-  constexpr long kMax = GyroClipRepair<double>::kMaxRun;
+  constexpr long kMax = ClipRepair<double>::kMaxRun;
   return static_cast<int>(run < 1 ? 1 : (run > kMax ? kMax : run));
 }
 
@@ -39,10 +39,10 @@ PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_r
     f.detector.fast_window = detector_window_samples(0.03, rate_hz);
     f.stance.min_stance_us = 40000;
     f.align_us = 1000000;
-    // The gyro clip repair stays off (clip_radps 0) unless a sensor's range
-    // is reached in walking (tools/params/nav/*.nav); when on, a clipped run
-    // may last 80 ms: the PyShoe GX5-25's longest are 12 samples at 200 Hz.
-    f.gyro_clip.max_run = gyro_clip_run_samples(0.08, rate_hz);
+    // The clip repair stays off (every level 0) unless a sensor's range is
+    // reached in walking (tools/params/nav/*.nav); when on, a clipped run may
+    // last 80 ms: the PyShoe GX5-25's longest are 12 gyro samples at 200 Hz.
+    f.clip.max_run = clip_run_samples(0.08, rate_hz);
   }
   return cfg;
 }
@@ -78,8 +78,9 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
     b.detector_centered = a.detector_centered;
     b.forefoot_lever_b_m = a.forefoot_lever_b_m.template cast<T>();
     b.rocker_flat_rate_radps = T(a.rocker_flat_rate_radps);
-    b.gyro_clip.clip_radps = T(a.gyro_clip.clip_radps);
-    b.gyro_clip.max_run = a.gyro_clip.max_run;
+    b.clip.gyro_radps = T(a.clip.gyro_radps);
+    b.clip.accel_mps2 = a.clip.accel_mps2.template cast<T>();
+    b.clip.max_run = a.clip.max_run;
   }
   const auto& a = cfg_d.relpose;
   auto& b = cfg.relpose;

@@ -16,9 +16,9 @@ PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_r
 // A detector window of `seconds` at rate_hz, in samples, within 3..31.
 int detector_window_samples(double seconds, double rate_hz);
 
-// The gyro clip repair's longest run of `seconds` at rate_hz, in samples,
-// within 1..GyroClipRepair::kMaxRun.
-int gyro_clip_run_samples(double seconds, double rate_hz);
+// The clip repair's longest run of `seconds` at rate_hz, in samples,
+// within 1..ClipRepair::kMaxRun.
+int clip_run_samples(double seconds, double rate_hz);
 
 // The same configuration in another scalar type.
 template <typename T>

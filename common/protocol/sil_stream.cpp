@@ -23,7 +23,7 @@ bool finite3(const float* v) { return std::isfinite(v[0]) && std::isfinite(v[1])
 
 bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h) {
   if (p == nullptr || n < SilHeader::kBytes) return false;
-  if (std::memcmp(p, "MSSS", 4) != 0 || get_u16(p + 4) != 2 || get_u16(p + 6) != SilHeader::kBytes) return false;
+  if (std::memcmp(p, "MSSS", 4) != 0 || get_u16(p + 4) != 3 || get_u16(p + 6) != SilHeader::kBytes) return false;
   SilHeader t;
   t.rate_hz = get_f32(p + 8);
   t.latitude_rad = get_f32(p + 12);
@@ -38,9 +38,14 @@ bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h) {
   t.magnet_moment_Am2 = get_f32(p + 56);
   t.records = get_u32(p + 60);
   for (int i = 0; i < 3; ++i) t.forefoot_lever_b_m[i] = get_f32(p + 64 + 4 * i);
-  t.gyro_clip_mradps = get_u16(p + 76);
-  t.gyro_clip_max_run = get_u16(p + 78);
-  if (t.gyro_clip_max_run > GyroClipRepair<float>::kMaxRun) return false;
+  t.gyro_clip_radps = get_f32(p + 76);
+  for (int i = 0; i < 3; ++i) t.accel_clip_mps2[i] = get_f32(p + 80 + 4 * i);
+  t.clip_max_run = get_u16(p + 92);
+  if (!(t.gyro_clip_radps >= 0.f) || !(t.accel_clip_mps2[0] >= 0.f) || !(t.accel_clip_mps2[1] >= 0.f) ||
+      !(t.accel_clip_mps2[2] >= 0.f) || !std::isfinite(t.gyro_clip_radps) || !finite3(t.accel_clip_mps2) ||
+      t.clip_max_run > ClipRepair<float>::kMaxRun) {
+    return false;
+  }
   if (!(t.rate_hz > 10.f && t.rate_hz < 10000.f) || !std::isfinite(t.latitude_rad) || t.mode > 3 ||
       (t.feet_present & ~3u) != 0 || t.feet_present == 0 || !finite3(t.magnet_pos_left_body_m) ||
       !finite3(t.magnet_axis_left_body) || !finite3(t.magnetometer_pos_right_body_m) ||
@@ -54,7 +59,7 @@ bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h) {
 void encode_sil_header(const SilHeader& h, uint8_t out[SilHeader::kBytes]) {
   std::memset(out, 0, SilHeader::kBytes);
   std::memcpy(out, "MSSS", 4);
-  put_u16(out + 4, 2);
+  put_u16(out + 4, 3);
   put_u16(out + 6, SilHeader::kBytes);
   put_f32(out + 8, h.rate_hz);
   put_f32(out + 12, h.latitude_rad);
@@ -69,8 +74,9 @@ void encode_sil_header(const SilHeader& h, uint8_t out[SilHeader::kBytes]) {
   put_f32(out + 56, h.magnet_moment_Am2);
   put_u32(out + 60, h.records);
   for (int i = 0; i < 3; ++i) put_f32(out + 64 + 4 * i, h.forefoot_lever_b_m[i]);
-  put_u16(out + 76, h.gyro_clip_mradps);
-  put_u16(out + 78, h.gyro_clip_max_run);
+  put_f32(out + 76, h.gyro_clip_radps);
+  for (int i = 0; i < 3; ++i) put_f32(out + 80 + 4 * i, h.accel_clip_mps2[i]);
+  put_u16(out + 92, h.clip_max_run);
 }
 
 bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in) {
@@ -132,10 +138,11 @@ PipelineConfig<float> sil_pipeline_config(const SilHeader& h) {
                               double(h.forefoot_lever_b_m[2]));
   for (auto& foot : c.foot) {
     foot.forefoot_lever_b_m = lever;
-    // As magstride-eval sets it from the sensor's .nav (mrad/s here: 9.1
-    // rad/s travels as 9100 and arrives as the same float).
-    foot.gyro_clip.clip_radps = double(h.gyro_clip_mradps) / 1000.0;
-    if (h.gyro_clip_max_run > 0) foot.gyro_clip.max_run = h.gyro_clip_max_run;
+    // As magstride-eval sets it from the sensor's .nav (the float it casts
+    // to travels, and float -> double -> float is exact).
+    foot.clip.gyro_radps = double(h.gyro_clip_radps);
+    for (int i = 0; i < 3; ++i) foot.clip.accel_mps2(i) = double(h.accel_clip_mps2[i]);
+    if (h.clip_max_run > 0) foot.clip.max_run = h.clip_max_run;
   }
   return cast_config<float>(c);
 }

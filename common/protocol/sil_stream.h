@@ -3,8 +3,8 @@
 // see bit-identical inputs. Written on the host from a recording
 // (magstride-sil-pack); little-endian, decoded byte by byte.
 //
-// Header (80 bytes):
-//   0  4  magic "MSSS"         4  u16 version (2)      6  u16 header bytes (80)
+// Header (96 bytes):
+//   0  4  magic "MSSS"         4  u16 version (3)      6  u16 header bytes (96)
 //   8  f32 rate_hz            12  f32 latitude_rad
 //   16 u8 correction mode (CorrectionMode)  17 u8 feet present (bit0 left, bit1 right)
 //   18 u16 fit delay [samples]
@@ -14,13 +14,14 @@
 //   56 f32 magnet moment [A m^2]      60 u32 record count
 //   64 3 x f32 forefoot lever in each IMU body [m] (the rocker ZUPT's: the
 //      boot's geometry; zero: the plain ZUPT)
-//   76 u16 gyro clip level [mrad/s] (GyroClipRepair; 0: off)
-//   78 u16 gyro clip's longest run [samples] (1..GyroClipRepair::kMaxRun;
-//      0: the default, 80 ms at the stream's rate)
-// Bytes 76-79 were zero before the gyro clip fields (2026-12-14, ninth
-// session), which reads as "off": such streams decode as they did.
-// Version 1 (64 bytes, before the lever) is refused: its streams are made on
-// the fly from recordings by magstride-sil-pack, none is kept.
+//   76 f32 gyro clip level [rad/s] (ClipRepair, as the sensor's .nav sets
+//      it; 0: off)          80 3 x f32 accelerometer clip levels per axis
+//      [m/s^2] (0: that axis off)
+//   92 u16 clip repair's longest run [samples] (1..ClipRepair::kMaxRun; 0:
+//      the default, 80 ms at the stream's rate)          94 2 zero
+// Versions 1 (64 bytes, before the lever) and 2 (80 bytes, before the clip
+// repair) are refused: streams are made on the fly from recordings by
+// magstride-sil-pack, none is kept.
 // Record (72 bytes):
 //   0  i64 time_us
 //   8  6 x f32 left accel [m/s^2], gyro [rad/s];  32  6 x f32 right
@@ -38,7 +39,7 @@
 namespace magstride {
 
 struct SilHeader {
-  static constexpr size_t kBytes = 80;
+  static constexpr size_t kBytes = 96;
   static constexpr size_t kRecordBytes = 72;
   float rate_hz = 400.f, latitude_rad = 0.f;
   uint8_t mode = 0, feet_present = 3;
@@ -49,8 +50,9 @@ struct SilHeader {
   float magnet_moment_Am2 = 0.f;
   uint32_t records = 0;
   float forefoot_lever_b_m[3] = {0, 0, 0};
-  uint16_t gyro_clip_mradps = 0;
-  uint16_t gyro_clip_max_run = 0;
+  float gyro_clip_radps = 0.f;
+  float accel_clip_mps2[3] = {0, 0, 0};
+  uint16_t clip_max_run = 0;
 };
 
 // False for a wrong magic/version/size or non-finite values.
@@ -63,7 +65,7 @@ void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kR
 
 // The pipeline configuration a stream asks for: the shared defaults, the
 // stream's rate, latitude, mode, magnet geometry, fit delay, boot lever and
-// gyro clip repair.
+// clip repair.
 PipelineConfig<float> sil_pipeline_config(const SilHeader& h);
 
 }  // namespace magstride

@@ -69,6 +69,12 @@ def main():
         # 11-22-11-36-45 alone clips 20 times (docs/navigation.md, "Gyro clipping").
         check(sum(r > 0 for r in repaired) >= 10 and max(repaired) >= 20,
               f"GX5-25: clipped gyro runs repaired and counted ({sum(repaired)} in {sum(r > 0 for r in repaired)} trials)")
+        acc = {x["name"]: x["feet"]["right"]["counters"]["accel_clip_runs_repaired"] for x in out["runs"]}
+        # The accelerometer clips at heel strike in the fast session only
+        # (docs/navigation.md, "Accelerometer clipping").
+        check(all(v == 0 for k, v in acc.items() if k.startswith("2017-11-22")) and
+              sum(v > 0 for k, v in acc.items() if k.startswith("2017-11-27")) >= 8,
+              f"GX5-25: clipped accelerometer runs repaired in the fast session only ({sum(acc.values())} runs)")
         check(all(x["forefoot_lever_b_m"] == [0.0, 0.0, 0.0] for x in out["runs"]),
               "GX5-25: no boot geometry known, the plain ZUPT")
     if os.path.isdir(os.path.join(shared, "openshoe")):

@@ -143,6 +143,12 @@ TEST(SensorParams, MatchedByModelAndCheckedByName) {
   }
   EXPECT_FALSE(eval::find_sensor_params(dir, "Other IMU", path, p, err));
   EXPECT_NE(err.find("b.nav: gyro_clip must be 0 (off) or a positive rate"), std::string::npos) << err;
+  {
+    std::ofstream f(dir + "/b.nav");
+    f << "sensor_match = Other\naccel_clip_z = -62.5\n";
+  }
+  EXPECT_FALSE(eval::find_sensor_params(dir, "Other IMU", path, p, err));
+  EXPECT_NE(err.find("b.nav: accel_clip_z must be 0 (off) or a positive specific force"), std::string::npos) << err;
   EXPECT_FALSE(eval::find_sensor_params(dir + "/missing", "Other IMU", path, p, err));
   std::filesystem::remove_all(dir);
 }
@@ -201,8 +207,8 @@ TEST(EvalSidecar, BootGeometryGivesTheForefootLever) {
   }
 }
 
-// The header carries the boot's forefoot lever (bytes 64-75, version 2), so
-// that the firmware runs the rocker ZUPT as magstride-eval does.
+// The header carries the boot's forefoot lever (bytes 64-75, since version
+// 2), so that the firmware runs the rocker ZUPT as magstride-eval does.
 TEST(SilStream, HeaderCarriesTheForefootLever) {
   SilHeader h;
   h.rate_hz = 400.f;
@@ -212,8 +218,8 @@ TEST(SilStream, HeaderCarriesTheForefootLever) {
   h.forefoot_lever_b_m[2] = -0.07f;
   uint8_t b[SilHeader::kBytes];
   encode_sil_header(h, b);
-  EXPECT_EQ(b[4] | (b[5] << 8), 2);
-  EXPECT_EQ(b[6] | (b[7] << 8), 80);
+  EXPECT_EQ(b[4] | (b[5] << 8), 3);
+  EXPECT_EQ(b[6] | (b[7] << 8), 96);
   float x;
   std::memcpy(&x, b + 64, 4);  // little-endian host (x86-64, Cortex-M)
   EXPECT_EQ(x, 0.14f);
@@ -228,46 +234,69 @@ TEST(SilStream, HeaderCarriesTheForefootLever) {
   const PipelineConfig<float> cfg = sil_pipeline_config(o);
   for (const auto& foot : cfg.foot) EXPECT_EQ(foot.forefoot_lever_b_m, Vec3<float>(0.14f, 0.f, -0.07f));
   EXPECT_FALSE(decode_sil_header(b, 64, o));  // a version-1-sized buffer
+  EXPECT_FALSE(decode_sil_header(b, 80, o));  // a version-2-sized buffer
   uint8_t v1[SilHeader::kBytes];
-  std::memcpy(v1, b, sizeof b);
-  v1[4] = 1;
-  EXPECT_FALSE(decode_sil_header(v1, sizeof v1, o));
+  for (uint8_t old_version : {1, 2}) {
+    std::memcpy(v1, b, sizeof b);
+    v1[4] = old_version;
+    EXPECT_FALSE(decode_sil_header(v1, sizeof v1, o)) << int(old_version);
+  }
   const float nan = std::numeric_limits<float>::quiet_NaN();
   std::memcpy(v1, b, sizeof b);
   std::memcpy(v1 + 68, &nan, 4);
   EXPECT_FALSE(decode_sil_header(v1, sizeof v1, o));
 }
 
-// Bytes 76-79 carry the gyro clip repair (u16 mrad/s, u16 longest run);
-// zero, as every stream before them wrote, is off with the default run.
-TEST(SilStream, HeaderCarriesTheGyroClipRepair) {
+// Bytes 76-93 (version 3) carry the clip repair: the gyro's level, the
+// accelerometer's per axis, the longest run; zero levels are off, a zero run
+// the default.
+TEST(SilStream, HeaderCarriesTheClipRepair) {
   SilHeader h;
   h.rate_hz = 200.f;
-  h.gyro_clip_mradps = 9100;
-  h.gyro_clip_max_run = 12;
+  h.gyro_clip_radps = 9.1f;
+  h.accel_clip_mps2[1] = 62.5f;
+  h.accel_clip_mps2[2] = 62.5f;
+  h.clip_max_run = 12;
   uint8_t b[SilHeader::kBytes];
   encode_sil_header(h, b);
-  EXPECT_EQ(b[76] | (b[77] << 8), 9100);
-  EXPECT_EQ(b[78] | (b[79] << 8), 12);
+  float x;
+  std::memcpy(&x, b + 76, 4);  // little-endian host (x86-64, Cortex-M)
+  EXPECT_EQ(x, 9.1f);
+  std::memcpy(&x, b + 84, 4);
+  EXPECT_EQ(x, 62.5f);
+  EXPECT_EQ(b[92] | (b[93] << 8), 12);
   SilHeader o;
   ASSERT_TRUE(decode_sil_header(b, sizeof b, o));
-  EXPECT_EQ(o.gyro_clip_mradps, 9100);
-  EXPECT_EQ(o.gyro_clip_max_run, 12);
+  EXPECT_EQ(o.gyro_clip_radps, 9.1f);
+  EXPECT_EQ(o.accel_clip_mps2[0], 0.f);
+  EXPECT_EQ(o.accel_clip_mps2[2], 62.5f);
+  EXPECT_EQ(o.clip_max_run, 12);
   PipelineConfig<float> cfg = sil_pipeline_config(o);
   for (const auto& foot : cfg.foot) {
-    EXPECT_EQ(foot.gyro_clip.clip_radps, 9.1f);  // the float magstride-eval gets from 9.1
-    EXPECT_EQ(foot.gyro_clip.max_run, 12);
+    EXPECT_EQ(foot.clip.gyro_radps, 9.1f);  // the float magstride-eval gets from 9.1
+    EXPECT_EQ(foot.clip.accel_mps2, Vec3<float>(0.f, 62.5f, 62.5f));
+    EXPECT_EQ(foot.clip.max_run, 12);
   }
-  std::memset(b + 76, 0, 4);
+  std::memset(b + 76, 0, 18);
   ASSERT_TRUE(decode_sil_header(b, sizeof b, o));
   cfg = sil_pipeline_config(o);
   const PipelineConfig<float> defaults = cast_config<float>(default_pipeline_config(200.0, 0.0));
   for (int f = 0; f < kFootCount; ++f) {
-    EXPECT_EQ(cfg.foot[f].gyro_clip.clip_radps, 0.f);
-    EXPECT_EQ(cfg.foot[f].gyro_clip.max_run, defaults.foot[f].gyro_clip.max_run);
+    EXPECT_EQ(cfg.foot[f].clip.gyro_radps, 0.f);
+    EXPECT_EQ(cfg.foot[f].clip.accel_mps2, Vec3<float>::Zero());
+    EXPECT_EQ(cfg.foot[f].clip.max_run, defaults.foot[f].clip.max_run);
   }
-  b[78] = GyroClipRepair<float>::kMaxRun + 1;  // longer than the repair can hold
-  EXPECT_FALSE(decode_sil_header(b, sizeof b, o));
+  uint8_t bad[SilHeader::kBytes];
+  std::memcpy(bad, b, sizeof b);
+  bad[92] = ClipRepair<float>::kMaxRun + 1;  // longer than the repair can hold
+  EXPECT_FALSE(decode_sil_header(bad, sizeof bad, o));
+  for (int at : {76, 80, 88}) {
+    for (float v : {-1.f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+      std::memcpy(bad, b, sizeof b);
+      std::memcpy(bad + at, &v, 4);
+      EXPECT_FALSE(decode_sil_header(bad, sizeof bad, o)) << at << " " << v;
+    }
+  }
 }
 
 TEST(Recording, MagnetometerInstantGivesTheReadingsAge) {

@@ -138,6 +138,7 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     if (cfg.foot_present[f]) {
       out.feet[f].counters = nav.foot(f).counters();
       out.feet[f].gyro_clip = nav.foot(f).gyro_clip_counters();
+      out.feet[f].accel_clip = nav.foot(f).accel_clip_counters();
     }
 }
 
@@ -279,7 +280,10 @@ double* param_slot(FootNavConfig<double>& f, const std::string& name) {
   if (name == "forefoot_lever_y") return &f.forefoot_lever_b_m.y();
   if (name == "forefoot_lever_z") return &f.forefoot_lever_b_m.z();
   if (name == "rocker_flat_rate") return &f.rocker_flat_rate_radps;
-  if (name == "gyro_clip") return &f.gyro_clip.clip_radps;
+  if (name == "gyro_clip") return &f.clip.gyro_radps;
+  if (name == "accel_clip_x") return &f.clip.accel_mps2.x();
+  if (name == "accel_clip_y") return &f.clip.accel_mps2.y();
+  if (name == "accel_clip_z") return &f.clip.accel_mps2.z();
   return nullptr;
 }
 }  // namespace
@@ -292,7 +296,7 @@ const std::vector<std::string>& param_names() {
       "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks", "window_s", "fast_window_s",
       "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "still_ambient_turns", "donning_from_truth",
       "forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z", "rocker", "rocker_flat_rate", "gyro_clip",
-      "gyro_clip_max_run_s"};
+      "gyro_clip_max_run_s", "accel_clip_x", "accel_clip_y", "accel_clip_z"};
   return names;
 }
 
@@ -303,8 +307,12 @@ bool is_known_param(const std::string& name) {
 }
 
 bool param_value_ok(const std::string& name, double value, std::string& why) {
-  if (name == "gyro_clip" && value < 0) {
+  if (name == "gyro_clip" && !(value >= 0)) {
     why = "must be 0 (off) or a positive rate";
+    return false;
+  }
+  if (name.rfind("accel_clip_", 0) == 0 && !(value >= 0)) {
+    why = "must be 0 (off) or a positive specific force";
     return false;
   }
   if (name == "gyro_clip_max_run_s" && !(value > 0)) {
@@ -370,7 +378,7 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
       } else if (name == "fit_variant") {
         cfg.relpose.fit.variant = value != 0.0 ? FitVariant::kGeomagneticResidual : FitVariant::kFieldMatching;
       } else if (name == "gyro_clip_max_run_s") {
-        f.gyro_clip.max_run = gyro_clip_run_samples(value, rate_hz);
+        f.clip.max_run = clip_run_samples(value, rate_hz);
       } else if (name == "rocker") {
         rocker = value != 0.0;
       } else if (double* slot = param_slot(f, name)) {
@@ -629,7 +637,10 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
                       {"negative_dt", tr.counters.negative_dt}, {"zupt_samples", tr.counters.zupts},
                       {"gyro_clip_runs_repaired", tr.gyro_clip.runs_repaired},
                       {"gyro_clip_runs_passed", tr.gyro_clip.runs_passed},
-                      {"gyro_clip_samples_raised", tr.gyro_clip.samples_raised}};
+                      {"gyro_clip_samples_raised", tr.gyro_clip.samples_raised},
+                      {"accel_clip_runs_repaired", tr.accel_clip.runs_repaired},
+                      {"accel_clip_runs_passed", tr.accel_clip.runs_passed},
+                      {"accel_clip_samples_raised", tr.accel_clip.samples_raised}};
     tr.pos_world_m = tr.pos_nav_m;
     double distance = NAN;
     if (fd.has_truth_pos) {

@@ -79,7 +79,7 @@ struct FootTrack {
   std::vector<uint8_t> stance, still;
   long align_index = -1;
   FootCounters counters;
-  GyroClipCounters gyro_clip;
+  ClipCounters gyro_clip, accel_clip;
   std::string alignment;  // how pos_world was obtained
 };
 

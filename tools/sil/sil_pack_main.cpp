@@ -22,7 +22,7 @@ const char* kUsage = R"(usage: magstride-sil-pack RECORDING.csv -o STREAM.bin [o
 
 Packs a recording into the firmware's SIL stream: header (rate, latitude,
 correction mode, magnet geometry from the sidecar, the rocker ZUPT's forefoot
-lever and the gyro clip repair as magstride-eval takes them: the sidecar's boot,
+lever and the clip repair as magstride-eval takes them: the sidecar's boot,
 then the sensor's .nav in tools/params/nav), then one 72-byte record per sample with both IMUs and the
 magnetometer.
 
@@ -97,28 +97,24 @@ int main(int argc, char** argv) {
     h.magnet_moment_Am2 = static_cast<float>(g.magnet_moment_Am2);
   }
   {
-    // The boot's lever for the rocker ZUPT, as magstride-eval takes it: the
-    // sidecar's boot, then the sensor's parameter set (a later one wins).
+    // The boot's lever for the rocker ZUPT and the clip repair, as
+    // magstride-eval takes them: the sidecar's boot, then the sensor's
+    // parameter set (a later one wins; eval::param_value_ok has checked the
+    // clip levels' signs).
     std::vector<std::pair<std::string, double>> params;
     std::string nav_path;
     if (!eval::recording_params(r, std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav", params, nav_path, err))
       die(err, 1);
-    const char* keys[3] = {"forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z"};
+    const char* lever_keys[3] = {"forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z"};
+    const char* clip_keys[3] = {"accel_clip_x", "accel_clip_y", "accel_clip_z"};
     for (const auto& kv : params) {
-      for (int i = 0; i < 3; ++i)
-        if (kv.first == keys[i]) h.forefoot_lever_b_m[i] = static_cast<float>(kv.second);
-      // The gyro clip repair, as magstride-eval sets it from the same file
-      // (eval::param_value_ok has checked the values' signs already).
-      if (kv.first == "gyro_clip") {
-        const double mrad = kv.second * 1000.0;
-        if (!(mrad <= 65535.0) || std::fabs(mrad - std::round(mrad)) > 1e-6)
-          die(nav_path + ": gyro_clip = " + std::to_string(kv.second) +
-                  " does not fit the stream's field (whole mrad/s, at most 65.535 rad/s)",
-              1);
-        h.gyro_clip_mradps = static_cast<uint16_t>(std::lround(mrad));
-      } else if (kv.first == "gyro_clip_max_run_s") {
-        h.gyro_clip_max_run = static_cast<uint16_t>(gyro_clip_run_samples(kv.second, double(h.rate_hz)));
+      for (int i = 0; i < 3; ++i) {
+        if (kv.first == lever_keys[i]) h.forefoot_lever_b_m[i] = static_cast<float>(kv.second);
+        if (kv.first == clip_keys[i]) h.accel_clip_mps2[i] = static_cast<float>(kv.second);
       }
+      if (kv.first == "gyro_clip") h.gyro_clip_radps = static_cast<float>(kv.second);
+      if (kv.first == "gyro_clip_max_run_s")
+        h.clip_max_run = static_cast<uint16_t>(clip_run_samples(kv.second, double(h.rate_hz)));
     }
   }
   std::vector<uint8_t> body;
@@ -162,9 +158,9 @@ int main(int argc, char** argv) {
     die(out_path + ": write failed", 1);
   }
   std::fprintf(stderr,
-               "magstride-sil-pack: %u records at %.1f Hz, mode %s, fit delay %d, gyro clip %.3f rad/s%s (%zu NaN rows "
-               "skipped)\n",
-               h.records, double(h.rate_hz), mode.c_str(), delay, double(h.gyro_clip_mradps) / 1000.0,
-               h.gyro_clip_mradps == 0 ? " (off)" : "", skipped);
+               "magstride-sil-pack: %u records at %.1f Hz, mode %s, fit delay %d, clip repair gyro %g rad/s, "
+               "accelerometer %g %g %g m/s^2 (0: off) (%zu NaN rows skipped)\n",
+               h.records, double(h.rate_hz), mode.c_str(), delay, double(h.gyro_clip_radps),
+               double(h.accel_clip_mps2[0]), double(h.accel_clip_mps2[1]), double(h.accel_clip_mps2[2]), skipped);
   return 0;
 }

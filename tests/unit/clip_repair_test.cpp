@@ -1,6 +1,6 @@
-// The gyro clip repair on synthetic swing peaks: a clipped peak's lost
-// rotation comes back, unclipped data passes bit for bit, what it cannot
-// repair it passes on and counts.
+// The clip repair on synthetic swing peaks: a clipped peak's lost rotation
+// comes back, unclipped data passes bit for bit, what it cannot repair it
+// passes on and counts; gyro and accelerometer channels follow one rule.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -11,7 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "common/nav/foot_navigator.h"
-#include "common/nav/gyro_clip_repair.h"
+#include "common/nav/clip_repair.h"
 
 namespace magstride {
 namespace {
@@ -44,7 +44,7 @@ std::vector<ImuSample<T>> swing_peak(double amp, double width_s, double rate_hz,
 // Runs samples through the repair (flushed with copies of the last one) and
 // returns what comes out for the inputs, in order.
 template <typename T>
-std::vector<ImuSample<T>> run(GyroClipRepair<T>& r, const std::vector<ImuSample<T>>& in) {
+std::vector<ImuSample<T>> run(ClipRepair<T>& r, const std::vector<ImuSample<T>>& in) {
   std::vector<ImuSample<T>> out;
   ImuSample<T> s;
   for (const auto& x : in)
@@ -82,24 +82,24 @@ uint32_t test_seed() {
   return env ? uint32_t(std::strtoul(env, nullptr, 10)) : std::random_device{}();
 }
 
-TEST(GyroClipRepair, BringsBackMostOfAClippedPeaksRotation) {
+TEST(ClipRepair, BringsBackMostOfAClippedPeaksRotation) {
   // 11 rad/s over 0.15 s clipped at 9.15 at 200 Hz: 12 samples flat, ~0.08
   // rad of pitch lost, the GX5-25's 11-22-11-36-45 in kind.
   std::vector<double> truth;
   const auto exact = swing_peak<double>(11.0, 0.15, 200.0, 0.0, 1, &truth);
   const auto clipped = clip(exact, 9.15);
-  GyroClipConfig<double> cfg;
-  cfg.clip_radps = 9.1;
+  ClipRepairConfig<double> cfg;
+  cfg.gyro_radps = 9.1;
   cfg.max_run = 16;
-  GyroClipRepair<double> r(cfg);
+  ClipRepair<double> r(cfg);
   EXPECT_EQ(r.delay(), 16 + 4);
   const auto fixed = run(r, clipped);
   const double lost = pitch_angle(clipped) - pitch_angle(exact);
   const double left = pitch_angle(fixed) - pitch_angle(exact);
   EXPECT_GT(lost, 0.07);
   EXPECT_LT(std::fabs(left), 0.1 * lost) << "lost " << lost << " rad, left " << left;
-  EXPECT_EQ(r.counters().runs_repaired, 1u);
-  EXPECT_EQ(r.counters().runs_passed, 0u);
+  EXPECT_EQ(r.gyro_counters().runs_repaired, 1u);
+  EXPECT_EQ(r.gyro_counters().runs_passed, 0u);
   for (size_t k = 0; k < fixed.size(); ++k) {
     EXPECT_EQ(fixed[k].time_us, clipped[k].time_us);
     // Only raised, only where clipped, the other axes untouched.
@@ -114,7 +114,7 @@ TEST(GyroClipRepair, BringsBackMostOfAClippedPeaksRotation) {
   }
 }
 
-TEST(GyroClipRepair, RandomPeaksAtBothRatesInFloat) {
+TEST(ClipRepair, RandomPeaksAtBothRatesInFloat) {
   // Random peaks (10-12 rad/s, 0.1-0.16 s wide: clipped for 25-80 ms;
   // timestamp jitter up to 0.1 of a sample) clipped at 9.15, in float as on the MCU, at 200 and 400 Hz
   // with the default 80 ms runs. What the repair leaves is a fraction of
@@ -123,8 +123,8 @@ TEST(GyroClipRepair, RandomPeaksAtBothRatesInFloat) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> amp(10.0, 12.0), width(0.1, 0.16);
   for (double rate : {200.0, 400.0}) {
-    GyroClipConfig<float> cfg;
-    cfg.clip_radps = 9.1f;
+    ClipRepairConfig<float> cfg;
+    cfg.gyro_radps = 9.1f;
     cfg.max_run = int(std::lround(0.08 * rate));
     double worst = 0;
     int repaired = 0;
@@ -132,10 +132,10 @@ TEST(GyroClipRepair, RandomPeaksAtBothRatesInFloat) {
       const double a = amp(rng), w = width(rng);
       const auto exact = swing_peak<float>(a, w, rate, 0.1 / rate, rng(), nullptr);
       const auto clipped = clip(exact, 9.15);
-      GyroClipRepair<float> r(cfg);
+      ClipRepair<float> r(cfg);
       const auto fixed = run(r, clipped);
       const double lost = pitch_angle(clipped) - pitch_angle(exact);
-      if (r.counters().runs_passed > 0) {
+      if (r.gyro_counters().runs_passed > 0) {
         // Passed on as read: exactly the clipped data.
         for (size_t k = 0; k < fixed.size(); ++k)
           ASSERT_EQ(fixed[k].gyro_b_radps, clipped[k].gyro_b_radps) << k << " of " << fixed.size() << " t " << fixed[k].time_us << " " << clipped[k].time_us;
@@ -152,19 +152,19 @@ TEST(GyroClipRepair, RandomPeaksAtBothRatesInFloat) {
   }
 }
 
-TEST(GyroClipRepair, UnclippedDataPassesBitForBitAndOffMeansNoDelay) {
+TEST(ClipRepair, UnclippedDataPassesBitForBitAndOffMeansNoDelay) {
   const auto exact = swing_peak<float>(8.0, 0.2, 200.0, 0.0, 2, nullptr);
-  GyroClipConfig<float> cfg;
-  cfg.clip_radps = 9.1f;
-  GyroClipRepair<float> on(cfg);
+  ClipRepairConfig<float> cfg;
+  cfg.gyro_radps = 9.1f;
+  ClipRepair<float> on(cfg);
   const auto a = run(on, exact);
   for (size_t k = 0; k < a.size(); ++k) {
     EXPECT_EQ(a[k].time_us, exact[k].time_us);
     EXPECT_EQ(a[k].gyro_b_radps, exact[k].gyro_b_radps);
   }
-  EXPECT_EQ(on.counters().runs_repaired, 0u);
+  EXPECT_EQ(on.gyro_counters().runs_repaired, 0u);
 
-  GyroClipRepair<float> off{GyroClipConfig<float>{}};
+  ClipRepair<float> off{ClipRepairConfig<float>{}};
   EXPECT_FALSE(off.enabled());
   EXPECT_EQ(off.delay(), 0);
   ImuSample<float> s;
@@ -176,18 +176,18 @@ TEST(GyroClipRepair, UnclippedDataPassesBitForBitAndOffMeansNoDelay) {
   }
 }
 
-TEST(GyroClipRepair, WhatItCannotRepairItPassesOnAndCounts) {
+TEST(ClipRepair, WhatItCannotRepairItPassesOnAndCounts) {
   // A plateau longer than max_run, and a stream that starts clipped.
-  GyroClipConfig<double> cfg;
-  cfg.clip_radps = 9.1;
+  ClipRepairConfig<double> cfg;
+  cfg.gyro_radps = 9.1;
   cfg.max_run = 8;
   {
     const auto clipped = clip(swing_peak<double>(14.0, 0.3, 200.0, 0.0, 4, nullptr), 9.15);
-    GyroClipRepair<double> r(cfg);
+    ClipRepair<double> r(cfg);
     const auto out = run(r, clipped);
     for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, clipped[k].gyro_b_radps);
-    EXPECT_EQ(r.counters().runs_passed, 1u);
-    EXPECT_EQ(r.counters().runs_repaired, 0u);
+    EXPECT_EQ(r.gyro_counters().runs_passed, 1u);
+    EXPECT_EQ(r.gyro_counters().runs_repaired, 0u);
   }
   {
     std::vector<ImuSample<double>> s(12);
@@ -195,30 +195,46 @@ TEST(GyroClipRepair, WhatItCannotRepairItPassesOnAndCounts) {
       s[k].time_us = int64_t(k) * 5000;
       s[k].gyro_b_radps = Vec3<double>(0, k < 3 ? -9.15 : -7.0 + 0.1 * double(k), 0);
     }
-    GyroClipRepair<double> r(cfg);
+    ClipRepair<double> r(cfg);
     const auto out = run(r, s);
     for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, s[k].gyro_b_radps);
-    EXPECT_EQ(r.counters().runs_passed, 1u);
+    EXPECT_EQ(r.gyro_counters().runs_passed, 1u);
   }
 }
 
 // An offline statement of the rule, on the whole stream at once: runs are
-// clipped samples with at most one unclipped between; a run is repaired if
-// it is at most max_run long, two samples precede it and two follow it,
-// its samples (and the four points) are evenly spaced (no interval over twice
-// another) and the cubic stays within twice the clip. The arithmetic is the
-// class's, in the same order, so the outputs must match bit for bit.
+// clipped samples of one sign with at most one unclipped between; a run is
+// repaired if it is at most max_run long, two samples precede it and two
+// follow it, the first of those not clipped (a clip of the other sign right
+// after it leaves no points), its samples (and the four points) are evenly
+// spaced (no interval over twice another) and the cubic stays within twice
+// the clip. Points are read as repaired so far (a run right after one of the
+// other sign takes that one's repaired end), the clip test on the readings.
+// The arithmetic is the class's, in the same order, so the outputs must
+// match bit for bit.
+// Channels 0-2 are the gyro's axes, 3-5 the accelerometer's, each with its
+// level (0: not repaired).
 struct Reference {
   std::vector<ImuSample<double>> out;
-  GyroClipCounters counters;
+  ClipCounters counters[2];  // gyro, accelerometer
 };
 
-Reference reference_repair(std::vector<ImuSample<double>> s, double clip, int max_run) {
+double& channel(ImuSample<double>& s, int c) { return c < 3 ? s.gyro_b_radps(c) : s.accel_b_mps2(c - 3); }
+double channel(const ImuSample<double>& s, int c) { return c < 3 ? s.gyro_b_radps(c) : s.accel_b_mps2(c - 3); }
+
+Reference reference_repair(std::vector<ImuSample<double>> s, const double (&levels)[6], int max_run) {
   Reference r;
   const int n = int(s.size());
-  for (int a = 0; a < 3; ++a) {
-    const std::vector<ImuSample<double>> in = s;  // points are read before any change of this axis
-    auto clipped = [&](int k) { return in[size_t(k)].gyro_b_radps(a) >= clip || in[size_t(k)].gyro_b_radps(a) <= -clip; };
+  for (int a = 0; a < 6; ++a) {
+    const double clip = levels[a];
+    if (clip <= 0) continue;
+    ClipCounters& counters = r.counters[a / 3];
+    const std::vector<ImuSample<double>> in = s;  // the readings, for the clip test
+    auto sign = [&](int k) {
+      const double v = channel(in[size_t(k)], a);
+      return v >= clip ? 1 : (v <= -clip ? -1 : 0);
+    };
+    auto clipped = [&](int k) { return sign(k) != 0; };
     int k = 0;
     while (k < n) {
       if (!clipped(k)) {
@@ -226,18 +242,20 @@ Reference reference_repair(std::vector<ImuSample<double>> s, double clip, int ma
         continue;
       }
       const int first = k;
+      const int run_sign = sign(k);
       int last = k;
-      while (last + 1 < n && (clipped(last + 1) || (last + 2 < n && clipped(last + 2)))) last += clipped(last + 1) ? 1 : 2;
+      while (last + 1 < n && (sign(last + 1) == run_sign || (sign(last + 1) == 0 && last + 2 < n && sign(last + 2) == run_sign)))
+        last += sign(last + 1) == run_sign ? 1 : 2;
       k = last + 1;
       const int len = last - first + 1;
       const bool decided = last + 2 < n;
       if (len > max_run) {
-        ++r.counters.runs_passed;  // (the streams end unclipped: every run ends)
+        ++counters.runs_passed;  // (the streams end unclipped: every run ends)
         continue;
       }
       if (!decided) continue;
-      if (first < 2) {
-        ++r.counters.runs_passed;
+      if (first < 2 || clipped(last + 1)) {
+        ++counters.runs_passed;
         continue;
       }
       int64_t dt_min = INT64_MAX, dt_max = 0;
@@ -252,7 +270,7 @@ Reference reference_repair(std::vector<ImuSample<double>> s, double clip, int ma
       double t[4], y[4];
       for (int i = 0; i < 4; ++i) {
         t[i] = double(in[size_t(idx[i])].time_us - t0) * 1e-6;
-        y[i] = in[size_t(idx[i])].gyro_b_radps(a);
+        y[i] = channel(s[size_t(idx[i])], a);
       }
       std::vector<double> p;
       for (int j = last; ok && j >= first; --j) {  // the class goes newest first
@@ -268,15 +286,15 @@ Reference reference_repair(std::vector<ImuSample<double>> s, double clip, int ma
         p.push_back(v);
       }
       if (!ok) {
-        ++r.counters.runs_passed;
+        ++counters.runs_passed;
         continue;
       }
-      ++r.counters.runs_repaired;
+      ++counters.runs_repaired;
       for (int j = last, q = 0; j >= first; --j, ++q) {
-        double& g = s[size_t(j)].gyro_b_radps(a);
+        double& g = channel(s[size_t(j)], a);
         if ((g > 0 && p[size_t(q)] > g) || (g < 0 && p[size_t(q)] < g)) {
           g = p[size_t(q)];
-          ++r.counters.samples_raised;
+          ++counters.samples_raised;
         }
       }
     }
@@ -285,42 +303,52 @@ Reference reference_repair(std::vector<ImuSample<double>> s, double clip, int ma
   return r;
 }
 
-TEST(GyroClipRepair, MatchesTheOfflineRuleBitForBit) {
-  // Random streams: plateaus of random length on random axes and signs,
-  // single samples, runs one sample apart (merged) and two apart (not),
-  // runs at the stream's start, longer than max_run, unevenly spaced.
+TEST(ClipRepair, MatchesTheOfflineRuleBitForBit) {
+  // Random streams: plateaus of random length on random channels and signs,
+  // single samples, runs next to each other and one sample apart (merged
+  // when of one sign, split when not) and two apart (not merged),
+  // runs at the stream's start, longer than max_run, unevenly spaced; the
+  // gyro at 9.1 rad/s, each accelerometer axis off, at 62.5 or at 40 m/s^2
+  // (an axis that is off keeps its peaks whatever their size).
   const uint32_t seed = test_seed();
   std::mt19937 rng(seed);
-  const double clip = 9.1;
-  uint32_t repaired = 0, passed = 0;
+  uint32_t repaired = 0, passed = 0, accel_repaired = 0;
   for (int trial = 0; trial < 3000; ++trial) {
     const int max_run = 1 + int(rng() % 14);
     const int n = 8 + int(rng() % 60);
+    double levels[6] = {9.1, 9.1, 9.1, 0, 0, 0};
+    const double accel_choice[3] = {0.0, 62.5, 40.0};
+    for (int a = 3; a < 6; ++a) levels[a] = accel_choice[rng() % 3];
     std::vector<ImuSample<double>> s(static_cast<size_t>(n));
     int64_t t = 0;
     for (int k = 0; k < n; ++k) {
       t += (rng() % 20 == 0) ? int64_t(1 + rng() % 12000) : 5000;
       s[size_t(k)].time_us = t;
-      for (int a = 0; a < 3; ++a) s[size_t(k)].gyro_b_radps(a) = -8.0 + 16.0 * double(rng() % 1000) / 1000.0;
+      for (int a = 0; a < 6; ++a) {
+        const double span = a < 3 ? 8.0 : (levels[a] > 0 ? 0.9 * levels[a] : 80.0);
+        channel(s[size_t(k)], a) = span * (-1.0 + 2.0 * double(rng() % 1000) / 1000.0);
+      }
     }
-    for (int a = 0; a < 3; ++a) {
+    for (int a = 0; a < 6; ++a) {
+      const double clip = levels[a] > 0 ? levels[a] : 62.5;  // plateaus on an off axis too
       int k = int(rng() % 4);
       while (k < n - 3) {
         if (rng() % 3 == 0) {
           const int len = 1 + int(rng() % (max_run + 3));
           const double sign = rng() % 2 ? 1.0 : -1.0;
           for (int j = k; j < std::min(k + len, n - 3); ++j)
-            s[size_t(j)].gyro_b_radps(a) = sign * (clip + 0.1 * double(rng() % 10) / 10.0);
-          k += len + 1 + int(rng() % 3);
+            channel(s[size_t(j)], a) = sign * clip * (1.0 + 0.01 * double(rng() % 10) / 10.0);
+          k += len + int(rng() % 4);  // 0: the next plateau right after (merged, or a sign flip)
         } else {
           ++k;
         }
       }
     }
-    GyroClipConfig<double> cfg;
-    cfg.clip_radps = clip;
+    ClipRepairConfig<double> cfg;
+    cfg.gyro_radps = levels[0];
+    cfg.accel_mps2 = Vec3<double>(levels[3], levels[4], levels[5]);
     cfg.max_run = max_run;
-    GyroClipRepair<double> r(cfg);
+    ClipRepair<double> r(cfg);
     // Flushed as run() does, and the reference sees the same padded stream.
     std::vector<ImuSample<double>> padded = s;
     for (int k = 0; k < r.delay(); ++k) {
@@ -329,28 +357,34 @@ TEST(GyroClipRepair, MatchesTheOfflineRuleBitForBit) {
       padded.push_back(p);
     }
     const auto got = run(r, s);
-    const Reference want = reference_repair(padded, clip, max_run);
+    const Reference want = reference_repair(padded, levels, max_run);
     for (size_t k = 0; k < s.size(); ++k) {
       ASSERT_EQ(got[k].time_us, s[k].time_us) << "seed " << seed << " trial " << trial << " sample " << k;
-      for (int a = 0; a < 3; ++a)
-        ASSERT_EQ(got[k].gyro_b_radps(a), want.out[k].gyro_b_radps(a))
-            << "seed " << seed << " trial " << trial << " sample " << k << " axis " << a << " max_run " << max_run;
+      for (int a = 0; a < 6; ++a)
+        ASSERT_EQ(channel(got[k], a), channel(want.out[k], a))
+            << "seed " << seed << " trial " << trial << " sample " << k << " channel " << a << " max_run " << max_run;
     }
-    ASSERT_EQ(r.counters().runs_repaired, want.counters.runs_repaired) << "seed " << seed << " trial " << trial;
-    ASSERT_EQ(r.counters().runs_passed, want.counters.runs_passed) << "seed " << seed << " trial " << trial;
-    ASSERT_EQ(r.counters().samples_raised, want.counters.samples_raised) << "seed " << seed << " trial " << trial;
-    repaired += r.counters().runs_repaired;
-    passed += r.counters().runs_passed;
+    const ClipCounters* have[2] = {&r.gyro_counters(), &r.accel_counters()};
+    for (int i = 0; i < 2; ++i) {
+      ASSERT_EQ(have[i]->runs_repaired, want.counters[i].runs_repaired) << "seed " << seed << " trial " << trial;
+      ASSERT_EQ(have[i]->runs_passed, want.counters[i].runs_passed) << "seed " << seed << " trial " << trial;
+      ASSERT_EQ(have[i]->samples_raised, want.counters[i].samples_raised) << "seed " << seed << " trial " << trial;
+      repaired += have[i]->runs_repaired;
+      passed += have[i]->runs_passed;
+    }
+    accel_repaired += r.accel_counters().runs_repaired;
   }
-  // The streams reach both outcomes often.
+  // The streams reach both outcomes often, on both sensors.
   EXPECT_GT(repaired, 1000u) << "seed " << seed;
   EXPECT_GT(passed, 1000u) << "seed " << seed;
-  std::printf("%u runs repaired, %u passed as read (seed %u)\n", repaired, passed, seed);
+  EXPECT_GT(accel_repaired, 300u) << "seed " << seed;
+  std::printf("%u runs repaired (%u accelerometer), %u passed as read (seed %u)\n", repaired, accel_repaired, passed,
+              seed);
 }
 
-TEST(GyroClipRepair, UnevenSpacingOrAnOutagePassesTheRunAsRead) {
-  GyroClipConfig<double> cfg;
-  cfg.clip_radps = 9.1;
+TEST(ClipRepair, UnevenSpacingOrAnOutagePassesTheRunAsRead) {
+  ClipRepairConfig<double> cfg;
+  cfg.gyro_radps = 9.1;
   cfg.max_run = 16;
   const auto clipped = clip(swing_peak<double>(11.0, 0.15, 200.0, 0.0, 5, nullptr), 9.15);
   int first = -1;
@@ -361,15 +395,15 @@ TEST(GyroClipRepair, UnevenSpacingOrAnOutagePassesTheRunAsRead) {
     // A before-point 1 us from the next: the cubic would shoot to -5000 rad/s.
     auto s = clipped;
     s[size_t(first - 2)].time_us = s[size_t(first - 1)].time_us - 1;
-    GyroClipRepair<double> r(cfg);
+    ClipRepair<double> r(cfg);
     const auto out = run(r, s);
     for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, s[k].gyro_b_radps) << k;
-    EXPECT_EQ(r.counters().runs_passed, 1u);
-    EXPECT_EQ(r.counters().runs_repaired, 0u);
+    EXPECT_EQ(r.gyro_counters().runs_passed, 1u);
+    EXPECT_EQ(r.gyro_counters().runs_repaired, 0u);
   }
   {
     // An outage inside the run: what follows it is no continuation.
-    GyroClipRepair<double> r(cfg);
+    ClipRepair<double> r(cfg);
     std::vector<ImuSample<double>> out;
     ImuSample<double> o;
     for (size_t k = 0; k < clipped.size(); ++k) {
@@ -377,30 +411,30 @@ TEST(GyroClipRepair, UnevenSpacingOrAnOutagePassesTheRunAsRead) {
       if (r.push(clipped[k], o)) out.push_back(o);
     }
     for (size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k].gyro_b_radps, clipped[k].gyro_b_radps) << k;
-    EXPECT_EQ(r.counters().runs_passed, 1u);
-    EXPECT_EQ(r.counters().runs_repaired, 0u);
+    EXPECT_EQ(r.gyro_counters().runs_passed, 1u);
+    EXPECT_EQ(r.gyro_counters().runs_repaired, 0u);
   }
   {
     // A positive peak on x: the same repair with the other sign and axis.
     auto s = clipped;
     for (auto& x : s) x.gyro_b_radps = Vec3<double>(-x.gyro_b_radps.y(), 0.2, 0.1);
-    GyroClipRepair<double> r(cfg);
+    ClipRepair<double> r(cfg);
     const auto out = run(r, s);
-    EXPECT_EQ(r.counters().runs_repaired, 1u);
+    EXPECT_EQ(r.gyro_counters().runs_repaired, 1u);
     double raised = 0;
     for (size_t k = 0; k < out.size(); ++k) raised = std::max(raised, out[k].gyro_b_radps.x() - s[k].gyro_b_radps.x());
     EXPECT_GT(raised, 1.0);
   }
 }
 
-TEST(GyroClipRepair, FootNavigatorReportsItInItsDelay) {
+TEST(ClipRepair, FootNavigatorReportsItInItsDelay) {
   // The repair sits before the detector: delay() is both, and every output
   // is about the sample delay() steps back (the callers index by it).
   FootNavConfig<float> cfg;
   cfg.detector.gravity_mps2 = 9.81f;
   FootNavigator<float> plain(cfg);
-  cfg.gyro_clip.clip_radps = 9.1f;
-  cfg.gyro_clip.max_run = 16;
+  cfg.clip.gyro_radps = 9.1f;
+  cfg.clip.max_run = 16;
   FootNavigator<float> nav(cfg);
   EXPECT_EQ(nav.delay(), plain.delay() + 20);
   ASSERT_LE(nav.delay(), FootNavigator<float>::kMaxDelay);
