@@ -40,8 +40,8 @@ class BytesReader : public ByteReader {
   size_t at_ = 0;
 };
 
-// A fast-session trial: 24 clipped gyro runs and 5 accelerometer runs on the
-// right foot (docs/navigation.md, "Gyro clipping", "Accelerometer clipping").
+// A fast-session trial whose gyro and accelerometer both clip (right foot;
+// docs/navigation.md, "Gyro clipping", "Accelerometer clipping").
 const char* kTrial = "pyshoe_vicon/2017-11-27-11-22-22.csv";
 
 std::vector<uint8_t> pack(const std::string& csv, const std::string& extra) {
@@ -86,23 +86,34 @@ Replay replay(const std::vector<uint8_t>& stream) {
 TEST(SilReplay, ClippedReadingsAreRepairedInTheFirmwareAsInTheEvaluation) {
   const std::string csv = std::string(MAGSTRIDE_TEST_DATA_DIR) + "/" + kTrial;
   if (!std::filesystem::exists(csv)) GTEST_SKIP() << csv << " not here";
-  const std::vector<uint8_t> stream = pack(csv, " --mode classical");
-  SilHeader h;
-  ASSERT_TRUE(decode_sil_header(stream.data(), stream.size(), h));
-  EXPECT_EQ(h.gyro_clip_radps, 9.1f);  // the .nav's
-  EXPECT_EQ(h.accel_clip_mps2[0], 0.f);
-  EXPECT_EQ(h.accel_clip_mps2[1], 62.5f);
-  EXPECT_EQ(h.accel_clip_mps2[2], 62.5f);
-  EXPECT_EQ(h.clip_max_run, 0);  // the .nav leaves the longest run at its default
-  const PipelineConfig<float> cfg = sil_pipeline_config(h);
-  EXPECT_EQ(cfg.foot[kRightFoot].clip.gyro_radps, 9.1f);
-  EXPECT_EQ(cfg.foot[kRightFoot].clip.max_run, 16);  // 80 ms at 200 Hz
-
   rec::Recording rec;
   std::string err;
   ASSERT_TRUE(rec::load_recording(csv, rec, err)) << err;
   eval::EvalOptions opt;
   opt.sensor_params_dir = std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav";
+  // The levels the evaluation takes from the sensor's .nav.
+  std::vector<std::pair<std::string, double>> params;
+  std::string nav_path;
+  ASSERT_TRUE(eval::recording_params(rec, opt.sensor_params_dir, params, nav_path, err)) << err;
+  double gyro = 0, accel[3] = {0, 0, 0};
+  for (const auto& [name, value] : params) {
+    if (name == "gyro_clip") gyro = value;
+    if (name == "accel_clip_x") accel[0] = value;
+    if (name == "accel_clip_y") accel[1] = value;
+    if (name == "accel_clip_z") accel[2] = value;
+  }
+  ASSERT_GT(gyro, 0.0) << nav_path;
+
+  const std::vector<uint8_t> stream = pack(csv, " --mode classical");
+  SilHeader h;
+  ASSERT_TRUE(decode_sil_header(stream.data(), stream.size(), h));
+  EXPECT_EQ(h.gyro_clip_radps, float(gyro));
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(h.accel_clip_mps2[i], float(accel[i])) << i;
+  EXPECT_EQ(h.clip_max_run, 0);  // the .nav leaves the longest run at its default
+  const PipelineConfig<float> cfg = sil_pipeline_config(h);
+  EXPECT_EQ(cfg.foot[kRightFoot].clip.gyro_radps, float(gyro));
+  EXPECT_EQ(cfg.foot[kRightFoot].clip.max_run, 16);  // 80 ms at 200 Hz
+
   eval::EvalResult ev;
   ASSERT_TRUE(eval::evaluate(rec, opt, ev, err)) << err;
   const ClipCounters& want = ev.feet[kRightFoot].gyro_clip;
@@ -114,8 +125,8 @@ TEST(SilReplay, ClippedReadingsAreRepairedInTheFirmwareAsInTheEvaluation) {
   EXPECT_EQ(fw.samples, rec.rows);
   // The drivers' LSBs move readings by less than the plateaus' margin over
   // the clip levels, so the same runs are found; where the cubic passes a
-  // reading by less than an LSB, the raised count may differ (the gyro's:
-  // 58 here against the evaluation's 59).
+  // reading by less than an LSB, the raised count may differ by a sample or
+  // two.
   const auto near = [](uint32_t a, uint32_t b) { return (a > b ? a - b : b - a) <= 1 + b / 20; };
   EXPECT_EQ(fw.clip.runs_repaired, want.runs_repaired);
   EXPECT_EQ(fw.clip.runs_passed, want.runs_passed);
