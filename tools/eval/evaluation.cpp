@@ -48,7 +48,7 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     tr.still.assign(n, 0);
   }
   // Outputs lag the inputs by the navigator's delay (FootNavigator::delay:
-  // the detector's look-ahead, the gyro clip repair's when on);
+  // the detector's look-ahead, the clip repair's when on);
   // each output is stored at the index of the sample it is about, and rows no
   // output covered (skipped repeats, NaN rows, the last look-ahead) carry the
   // previous estimate forward.
