@@ -85,19 +85,18 @@ bool ClipRepair<T>::repair(int channel, int run) {
 }
 
 template <typename T>
-void ClipRepair<T>::close_run(int channel, bool has_points) {
+bool ClipRepair<T>::close_run(int channel, bool has_points) {
+  bool repaired = false;
   if (!passed_[channel]) {
     // Fewer samples held than the run and its points: the stream began
     // inside the run or just before it.
-    if (has_points && run_[channel] + 2 * kSide <= count_ && repair(channel, run_[channel])) {
-      ++counters(channel).runs_repaired;
-    } else {
-      ++counters(channel).runs_passed;
-    }
+    repaired = has_points && run_[channel] + 2 * kSide <= count_ && repair(channel, run_[channel]);
+    ++(repaired ? counters(channel).runs_repaired : counters(channel).runs_passed);
   }
   run_[channel] = 0;
   after_[channel] = 0;
   passed_[channel] = false;
+  return repaired;
 }
 
 template <typename T>
@@ -114,22 +113,26 @@ bool ClipRepair<T>::push(const ImuSample<T>& sample, ImuSample<T>& out) {
     if (!(clip > T(0))) continue;
     const T g = reading(back(0), c);
     const int sign = g >= clip ? 1 : (g <= -clip ? -1 : 0);
+    bool before_unrepaired = false;
     if (sign != 0 && run_[c] > 0 && sign != sign_[c]) {
       // A clip of the other sign ends the open run (a heel strike's jolt
-      // swings through both within a few samples). After one unclipped
-      // sample it is the run's second point; right after the run, the run
-      // has no points and passes.
-      close_run(c, after_[c] == 1);
+      // swings through both within a few samples). After kSide - 1 unclipped
+      // samples it is the run's last point; sooner, the run has too few
+      // points and passes. The new run's points before it are then the old
+      // run's end: its repaired estimate, or readings left clipped, which
+      // are no points either.
+      before_unrepaired = !close_run(c, after_[c] == kSide - 1);
     }
     if (sign != 0) {
       sign_[c] = sign;
-      // A clip again within kSide samples of the last one continues its run
-      // (the reading between is inside the peak too).
+      // A clip of the same sign after at most kSide - 1 unclipped samples
+      // continues the run (the readings between are inside the peak too).
       run_[c] += (run_[c] > 0 ? after_[c] : 0) + 1;
       if (run_[c] > config_.max_run + 1) run_[c] = config_.max_run + 1;  // held there beyond
       after_[c] = 0;
-      // Its first sample is about to leave the buffer unrepaired.
-      if (!passed_[c] && run_[c] > config_.max_run) {
+      // Longer than max_run (the buffer cannot hold it with its points until
+      // it ends), or without its points before it: passed.
+      if (!passed_[c] && (run_[c] > config_.max_run || before_unrepaired)) {
         passed_[c] = true;
         ++counters(c).runs_passed;
       }

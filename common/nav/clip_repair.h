@@ -19,7 +19,8 @@
 // axis at its own, 0 for one that does not clip) whose |reading| reaches its
 // level starts a run (of that sign: a clip of the other sign ends it, and is
 // one of its points after one unclipped sample between, else the run passes
-// as read); when it has been below for two samples, the run (at
+// as read, and so does the new run when the old one's end, its points before
+// it, was left clipped); when it has been below for two samples, the run (at
 // most `max_run` samples long) is replaced by the cubic through the two
 // samples before it and the two after it (Lagrange form: four points, no
 // solve), where the cubic is beyond the reading with the reading's sign (the
@@ -94,8 +95,9 @@ class ClipRepair {
   // where the spacing or the cubic rules it out.
   bool repair(int channel, int run);
   // The open run has ended, its two points after it in the buffer when
-  // `has_points`: repaired where the rules allow, else passed; forgotten.
-  void close_run(int channel, bool has_points);
+  // `has_points`: repaired where the rules allow (true), else passed;
+  // forgotten.
+  bool close_run(int channel, bool has_points);
 
   ClipRepairConfig<T> config_;
   T level_[kChannels];  // 0: the channel is not repaired

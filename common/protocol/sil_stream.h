@@ -17,8 +17,9 @@
 //   76 f32 gyro clip level [rad/s] (ClipRepair, as the sensor's .nav sets
 //      it; 0: off)          80 3 x f32 accelerometer clip levels per axis
 //      [m/s^2] (0: that axis off)
-//   92 u16 clip repair's longest run [samples] (1..ClipRepair::kMaxRun; 0:
-//      the default, 80 ms at the stream's rate)          94 2 zero
+//   92 u16 clip repair's longest run [samples] (1..ClipRepair::kMaxRun;
+//      magstride-sil-pack writes it as magstride-eval converts it; 0: the
+//      default, 80 ms at the header's rate)          94 2 zero
 // Versions 1 (64 bytes, before the lever) and 2 (80 bytes, before the clip
 // repair) are refused: streams are made on the fly from recordings by
 // magstride-sil-pack, none is kept.

@@ -109,7 +109,9 @@ TEST(SilReplay, ClippedReadingsAreRepairedInTheFirmwareAsInTheEvaluation) {
   ASSERT_TRUE(decode_sil_header(stream.data(), stream.size(), h));
   EXPECT_EQ(h.gyro_clip_radps, float(gyro));
   for (int i = 0; i < 3; ++i) EXPECT_EQ(h.accel_clip_mps2[i], float(accel[i])) << i;
-  EXPECT_EQ(h.clip_max_run, 0);  // the .nav leaves the longest run at its default
+  // The .nav leaves the longest run at its default, which sil-pack writes
+  // as eval converts it (80 ms at 200 Hz).
+  EXPECT_EQ(h.clip_max_run, 16);
   const PipelineConfig<float> cfg = sil_pipeline_config(h);
   EXPECT_EQ(cfg.foot[kRightFoot].clip.gyro_radps, float(gyro));
   EXPECT_EQ(cfg.foot[kRightFoot].clip.max_run, 16);  // 80 ms at 200 Hz

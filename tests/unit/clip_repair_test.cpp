@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -205,13 +206,16 @@ TEST(ClipRepair, WhatItCannotRepairItPassesOnAndCounts) {
 // An offline statement of the rule, on the whole stream at once: runs are
 // clipped samples of one sign with at most one unclipped between; a run is
 // repaired if it is at most max_run long, two samples precede it and two
-// follow it, the first of those not clipped (a clip of the other sign right
-// after it leaves no points), its samples (and the four points) are evenly
-// spaced (no interval over twice another) and the cubic stays within twice
-// the clip. Points are read as repaired so far (a run right after one of the
-// other sign takes that one's repaired end), the clip test on the readings.
-// The arithmetic is the class's, in the same order, so the outputs must
-// match bit for bit.
+// follow it, the first of those after it not clipped (a clip of the other
+// sign right after it leaves no points), the two before it not the end of a
+// run of the other sign that was left clipped, no outage falls between its
+// first sample and its close (the sample at which the class decides it: two
+// after its end, or the other sign's clip), its samples (and the four points)
+// are evenly spaced (no interval over twice another) and the cubic stays
+// within twice the clip. Points are read as repaired so far (a run right
+// after one of the other sign takes that one's repaired end), the clip test
+// on the readings. The arithmetic is the class's, in the same order, so the
+// outputs must match bit for bit.
 // Channels 0-2 are the gyro's axes, 3-5 the accelerometer's, each with its
 // level (0: not repaired).
 struct Reference {
@@ -222,12 +226,14 @@ struct Reference {
 double& channel(ImuSample<double>& s, int c) { return c < 3 ? s.gyro_b_radps(c) : s.accel_b_mps2(c - 3); }
 double channel(const ImuSample<double>& s, int c) { return c < 3 ? s.gyro_b_radps(c) : s.accel_b_mps2(c - 3); }
 
-Reference reference_repair(std::vector<ImuSample<double>> s, const double (&levels)[6], int max_run) {
+// `outage_after`: drop_open_runs() is called after these samples' push.
+Reference reference_repair(std::vector<ImuSample<double>> s, const double (&levels)[6], int max_run,
+                           const std::vector<int>& outage_after) {
   Reference r;
   const int n = int(s.size());
   for (int a = 0; a < 6; ++a) {
     const double clip = levels[a];
-    if (clip <= 0) continue;
+    if (!(clip > 0)) continue;
     ClipCounters& counters = r.counters[a / 3];
     const std::vector<ImuSample<double>> in = s;  // the readings, for the clip test
     auto sign = [&](int k) {
@@ -236,6 +242,8 @@ Reference reference_repair(std::vector<ImuSample<double>> s, const double (&leve
     };
     auto clipped = [&](int k) { return sign(k) != 0; };
     int k = 0;
+    int prev_last = -10;         // the last run's last sample
+    bool prev_repaired = false;  // and whether it was repaired
     while (k < n) {
       if (!clipped(k)) {
         ++k;
@@ -247,14 +255,16 @@ Reference reference_repair(std::vector<ImuSample<double>> s, const double (&leve
       while (last + 1 < n && (sign(last + 1) == run_sign || (sign(last + 1) == 0 && last + 2 < n && sign(last + 2) == run_sign)))
         last += sign(last + 1) == run_sign ? 1 : 2;
       k = last + 1;
+      const bool after_other = first - prev_last <= 2 && !prev_repaired;  // (a run that close is of the other sign)
+      prev_last = last;
+      prev_repaired = false;
       const int len = last - first + 1;
       const bool decided = last + 2 < n;
-      if (len > max_run) {
-        ++counters.runs_passed;  // (the streams end unclipped: every run ends)
-        continue;
-      }
-      if (!decided) continue;
-      if (first < 2 || clipped(last + 1)) {
+      if (!decided) continue;  // (the streams end unclipped: every run ends)
+      const int close = clipped(last + 1) ? last + 1 : last + 2;
+      bool outage = false;
+      for (int g : outage_after) outage = outage || (g >= first && g < close);
+      if (len > max_run || outage || first < 2 || clipped(last + 1) || after_other) {
         ++counters.runs_passed;
         continue;
       }
@@ -290,6 +300,7 @@ Reference reference_repair(std::vector<ImuSample<double>> s, const double (&leve
         continue;
       }
       ++counters.runs_repaired;
+      prev_repaired = true;
       for (int j = last, q = 0; j >= first; --j, ++q) {
         double& g = channel(s[size_t(j)], a);
         if ((g > 0 && p[size_t(q)] > g) || (g < 0 && p[size_t(q)] < g)) {
@@ -303,20 +314,26 @@ Reference reference_repair(std::vector<ImuSample<double>> s, const double (&leve
   return r;
 }
 
+// Equal, or both NaN (a NaN reading passes through untouched).
+bool same(double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); }
+
 TEST(ClipRepair, MatchesTheOfflineRuleBitForBit) {
   // Random streams: plateaus of random length on random channels and signs,
   // single samples, runs next to each other and one sample apart (merged
   // when of one sign, split when not) and two apart (not merged),
-  // runs at the stream's start, longer than max_run, unevenly spaced; the
-  // gyro at 9.1 rad/s, each accelerometer axis off, at 62.5 or at 40 m/s^2
-  // (an axis that is off keeps its peaks whatever their size).
+  // runs at the stream's start, longer than max_run (1..32, the production
+  // 16 and the full ring among them), unevenly spaced, outages, NaN and
+  // infinite readings; the gyro at 9.1 rad/s or off, each accelerometer axis
+  // off, at 62.5 or at 40 m/s^2 (a channel that is off keeps its peaks
+  // whatever their size).
   const uint32_t seed = test_seed();
   std::mt19937 rng(seed);
   uint32_t repaired = 0, passed = 0, accel_repaired = 0;
   for (int trial = 0; trial < 3000; ++trial) {
-    const int max_run = 1 + int(rng() % 14);
-    const int n = 8 + int(rng() % 60);
-    double levels[6] = {9.1, 9.1, 9.1, 0, 0, 0};
+    const int max_run = 1 + int(rng() % ClipRepair<double>::kMaxRun);
+    const int n = 8 + int(rng() % 90);
+    const double gyro_level = rng() % 8 == 0 ? 0.0 : 9.1;
+    double levels[6] = {gyro_level, gyro_level, gyro_level, 0, 0, 0};
     const double accel_choice[3] = {0.0, 62.5, 40.0};
     for (int a = 3; a < 6; ++a) levels[a] = accel_choice[rng() % 3];
     std::vector<ImuSample<double>> s(static_cast<size_t>(n));
@@ -330,7 +347,7 @@ TEST(ClipRepair, MatchesTheOfflineRuleBitForBit) {
       }
     }
     for (int a = 0; a < 6; ++a) {
-      const double clip = levels[a] > 0 ? levels[a] : 62.5;  // plateaus on an off axis too
+      const double clip = levels[a] > 0 ? levels[a] : (a < 3 ? 9.1 : 62.5);  // plateaus on an off channel too
       int k = int(rng() % 4);
       while (k < n - 3) {
         if (rng() % 3 == 0) {
@@ -343,12 +360,22 @@ TEST(ClipRepair, MatchesTheOfflineRuleBitForBit) {
           ++k;
         }
       }
+      // Now and then a reading that is not a number or infinite, before the
+      // stream's last few (which stay plain so that every run ends).
+      if (rng() % 10 == 0) {
+        const double odd[3] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(),
+                               -std::numeric_limits<double>::infinity()};
+        channel(s[size_t(rng() % size_t(n - 3))], a) = odd[rng() % 3];
+      }
     }
+    std::vector<int> outage_after;
+    if (rng() % 4 == 0) outage_after.push_back(int(rng() % size_t(n - 3)));
     ClipRepairConfig<double> cfg;
     cfg.gyro_radps = levels[0];
     cfg.accel_mps2 = Vec3<double>(levels[3], levels[4], levels[5]);
     cfg.max_run = max_run;
     ClipRepair<double> r(cfg);
+    if (!r.enabled()) continue;
     // Flushed as run() does, and the reference sees the same padded stream.
     std::vector<ImuSample<double>> padded = s;
     for (int k = 0; k < r.delay(); ++k) {
@@ -356,13 +383,21 @@ TEST(ClipRepair, MatchesTheOfflineRuleBitForBit) {
       p.time_us += 5000;
       padded.push_back(p);
     }
-    const auto got = run(r, s);
-    const Reference want = reference_repair(padded, levels, max_run);
+    std::vector<ImuSample<double>> got;
+    ImuSample<double> o;
+    for (int k = 0; k < int(padded.size()); ++k) {
+      if (r.push(padded[size_t(k)], o)) got.push_back(o);
+      for (int g : outage_after)
+        if (g == k) r.drop_open_runs();
+    }
+    ASSERT_GE(got.size(), s.size());
+    const Reference want = reference_repair(padded, levels, max_run, outage_after);
     for (size_t k = 0; k < s.size(); ++k) {
       ASSERT_EQ(got[k].time_us, s[k].time_us) << "seed " << seed << " trial " << trial << " sample " << k;
       for (int a = 0; a < 6; ++a)
-        ASSERT_EQ(channel(got[k], a), channel(want.out[k], a))
-            << "seed " << seed << " trial " << trial << " sample " << k << " channel " << a << " max_run " << max_run;
+        ASSERT_TRUE(same(channel(got[k], a), channel(want.out[k], a)))
+            << "seed " << seed << " trial " << trial << " sample " << k << " channel " << a << " max_run " << max_run
+            << ": " << channel(got[k], a) << " vs " << channel(want.out[k], a);
     }
     const ClipCounters* have[2] = {&r.gyro_counters(), &r.accel_counters()};
     for (int i = 0; i < 2; ++i) {

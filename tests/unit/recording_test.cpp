@@ -290,7 +290,7 @@ TEST(SilStream, HeaderCarriesTheClipRepair) {
   std::memcpy(bad, b, sizeof b);
   bad[92] = ClipRepair<float>::kMaxRun + 1;  // longer than the repair can hold
   EXPECT_FALSE(decode_sil_header(bad, sizeof bad, o));
-  for (int at : {76, 80, 88}) {
+  for (int at : {76, 80, 84, 88}) {
     for (float v : {-1.f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
       std::memcpy(bad, b, sizeof b);
       std::memcpy(bad + at, &v, 4);

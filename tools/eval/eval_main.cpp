@@ -74,7 +74,7 @@ error against its truth columns.
                       from which the lever applies), gyro_clip (rad/s: a
                       |rate| from which a gyro reading counts as clipped and
                       its run is repaired; 0: off, the default; the GX5-25's
-                      .nav sets 9.1), accel_clip_x/y/z (m/s^2: the same for
+                      .nav sets 9.05), accel_clip_x/y/z (m/s^2: the same for
                       each accelerometer axis; the GX5-25's .nav sets y and
                       z to 62.5), gyro_clip_max_run_s (the longest run
                       repaired, gyro or accelerometer, default 0.08 s); SI

@@ -77,12 +77,11 @@ int main(int argc, char** argv) {
   else die("--mode must be classical, patent, fused or chain");
   h.feet_present = static_cast<uint8_t>((r.feet[0].present ? 1 : 0) | (r.feet[1].present ? 2 : 0));
   if (h.feet_present == 0) die(in_path + ": no IMU columns", 1);
-  std::vector<int64_t> dts;
-  for (size_t i = 1; i < r.time_us.size(); ++i)
-    if (r.time_us[i] > r.time_us[i - 1]) dts.push_back(r.time_us[i] - r.time_us[i - 1]);
-  if (dts.empty()) die(in_path + ": fewer than two timestamps", 1);
-  std::nth_element(dts.begin(), dts.begin() + long(dts.size() / 2), dts.end());
-  h.rate_hz = static_cast<float>(1e6 / double(dts[dts.size() / 2]));
+  // The rate as magstride-eval takes it (the median interval).
+  const double dt_s = eval::median_dt_s(r.time_us);
+  if (!(dt_s > 0)) die(in_path + ": fewer than two increasing timestamps", 1);
+  const double rate_hz = 1.0 / dt_s;
+  h.rate_hz = static_cast<float>(rate_hz);
   h.latitude_rad = static_cast<float>(lat_deg * M_PI / 180.0);
   h.fit_delay_samples = static_cast<uint16_t>(delay);
   if (h.mode != 0) {
@@ -105,6 +104,10 @@ int main(int argc, char** argv) {
     std::string nav_path;
     if (!eval::recording_params(r, std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav", params, nav_path, err))
       die(err, 1);
+    // The longest clipped run in samples, as eval converts it (from its
+    // double rate, not the header's float): never 0, which would leave the
+    // firmware to convert the default from the float rate.
+    h.clip_max_run = static_cast<uint16_t>(default_pipeline_config(rate_hz, 0.0).foot[0].clip.max_run);
     const char* lever_keys[3] = {"forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z"};
     const char* clip_keys[3] = {"accel_clip_x", "accel_clip_y", "accel_clip_z"};
     for (const auto& kv : params) {
@@ -113,9 +116,15 @@ int main(int argc, char** argv) {
         if (kv.first == clip_keys[i]) h.accel_clip_mps2[i] = static_cast<float>(kv.second);
       }
       if (kv.first == "gyro_clip") h.gyro_clip_radps = static_cast<float>(kv.second);
-      if (kv.first == "gyro_clip_max_run_s")
-        h.clip_max_run = static_cast<uint16_t>(clip_run_samples(kv.second, double(h.rate_hz)));
+      if (kv.first == "gyro_clip_max_run_s") h.clip_max_run = static_cast<uint16_t>(clip_run_samples(kv.second, rate_hz));
     }
+    const auto finite = [](const float* v, int k) {
+      for (int i = 0; i < k; ++i)
+        if (!std::isfinite(v[i])) return false;
+      return true;
+    };
+    if (!finite(h.forefoot_lever_b_m, 3) || !finite(&h.gyro_clip_radps, 1) || !finite(h.accel_clip_mps2, 3))
+      die((nav_path.empty() ? in_path : nav_path) + ": a lever or clip level beyond a float's range", 1);
   }
   std::vector<uint8_t> body;
   size_t skipped = 0;
