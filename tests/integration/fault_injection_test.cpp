@@ -22,6 +22,7 @@
 #include "firmware/app/sil_source.h"
 #include "firmware/drivers/emul/adis16470_emul.h"
 #include "firmware/drivers/emul/lis3mdl_emul.h"
+#include "tests/support/memory_reader.h"
 #include "tests/support/simulate.h"
 
 namespace magstride {
@@ -57,21 +58,6 @@ const Walk& walk() {
   return w;
 }
 
-class MemoryReader : public ByteReader {
- public:
-  explicit MemoryReader(const std::vector<uint8_t>& d) : d_(d) {}
-  size_t read(void* buf, size_t n) override {
-    const size_t k = std::min(n, d_.size() - at_);
-    std::memcpy(buf, d_.data() + at_, k);
-    at_ += k;
-    return k;
-  }
-
- private:
-  const std::vector<uint8_t>& d_;
-  size_t at_ = 0;
-};
-
 struct Outcome {
   uint16_t flags = 0;
   uint32_t fits_applied = 0;
@@ -90,7 +76,7 @@ using Tweak = std::function<void(PipelineConfig<float>&)>;
 // the stream's configuration before the app starts.
 Outcome run(const Hook& hook, bool classical = false, const Tweak& tweak = nullptr) {
   const Walk& w = walk();
-  MemoryReader reader(w.records);
+  testing::MemoryReader reader(w.records);
   SilSensorSource source(&reader, 2500, nullptr);
   if (hook) {
     source.set_hook([](uint32_t k, SilEmulators& e, void* ctx) { (*static_cast<const Hook*>(ctx))(k, e); },

@@ -20,25 +20,11 @@
 #include "firmware/app/nav_app.h"
 #include "firmware/app/sil_source.h"
 #include "host/recording/recording.h"
+#include "tests/support/memory_reader.h"
 #include "tools/eval/evaluation.h"
 
 namespace magstride {
 namespace {
-
-class BytesReader : public ByteReader {
- public:
-  explicit BytesReader(const std::vector<uint8_t>& d) : d_(d) {}
-  size_t read(void* buf, size_t n) override {
-    const size_t k = n < d_.size() - at_ ? n : d_.size() - at_;
-    std::memcpy(buf, d_.data() + at_, k);
-    at_ += k;
-    return k;
-  }
-
- private:
-  const std::vector<uint8_t>& d_;
-  size_t at_ = 0;
-};
 
 // A fast-session trial whose gyro and accelerometer both clip (right foot;
 // docs/navigation.md, "Gyro clipping", "Accelerometer clipping").
@@ -68,7 +54,7 @@ Replay replay(const std::vector<uint8_t>& stream) {
     return r;
   }
   const std::vector<uint8_t> records(stream.begin() + SilHeader::kBytes, stream.end());
-  BytesReader reader(records);
+  testing::MemoryReader reader(records);
   SilSensorSource source(&reader, static_cast<uint32_t>(1e6f / h.rate_hz + 0.5f), nullptr);
   PipelineConfig<float> cfg = sil_pipeline_config(h);
   cfg.relpose.fit_in_step = false;
