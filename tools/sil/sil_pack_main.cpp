@@ -9,7 +9,6 @@
 #include <string>
 #include <vector>
 
-#include "common/pipeline/pipeline_defaults.h"
 #include "common/protocol/sil_stream.h"
 #include "host/recording/recording.h"
 #include "tools/eval/evaluation.h"
@@ -23,8 +22,8 @@ const char* kUsage = R"(usage: magstride-sil-pack RECORDING.csv -o STREAM.bin [o
 Packs a recording into the firmware's SIL stream: header (rate, latitude,
 correction mode, magnet geometry from the sidecar, the rocker ZUPT's forefoot
 lever and the clip repair as magstride-eval takes them: the sidecar's boot,
-then the sensor's .nav in tools/params/nav), then one 72-byte record per sample with both IMUs and the
-magnetometer.
+then the sensor's .nav in tools/params/nav), then one 72-byte record per
+sample with both IMUs and the magnetometer.
 
   -o, --output FILE   output stream (written atomically)
   --mode M            classical | patent | fused | chain (default fused; needs the
@@ -104,20 +103,19 @@ int main(int argc, char** argv) {
     std::string nav_path;
     if (!eval::recording_params(r, std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav", params, nav_path, err))
       die(err, 1);
-    // The longest clipped run in samples, as eval converts it (from its
-    // double rate, not the header's float): never 0, which would leave the
-    // firmware to convert the default from the float rate.
-    h.clip_max_run = static_cast<uint16_t>(default_pipeline_config(rate_hz, 0.0).foot[0].clip.max_run);
-    const char* lever_keys[3] = {"forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z"};
-    const char* clip_keys[3] = {"accel_clip_x", "accel_clip_y", "accel_clip_z"};
-    for (const auto& kv : params) {
-      for (int i = 0; i < 3; ++i) {
-        if (kv.first == lever_keys[i]) h.forefoot_lever_b_m[i] = static_cast<float>(kv.second);
-        if (kv.first == clip_keys[i]) h.accel_clip_mps2[i] = static_cast<float>(kv.second);
-      }
-      if (kv.first == "gyro_clip") h.gyro_clip_radps = static_cast<float>(kv.second);
-      if (kv.first == "gyro_clip_max_run_s") h.clip_max_run = static_cast<uint16_t>(clip_run_samples(kv.second, rate_hz));
+    // Through eval's own configuration (its parameter names, its order,
+    // its rate in double for the longest clipped run: never 0 in the
+    // header, which would leave the firmware to convert the default from
+    // the float rate).
+    eval::EvalOptions opt;
+    opt.params = params;
+    const FootNavConfig<double>& foot = eval::default_config(opt, rate_hz).foot[0];
+    for (int i = 0; i < 3; ++i) {
+      h.forefoot_lever_b_m[i] = static_cast<float>(foot.forefoot_lever_b_m(i));
+      h.accel_clip_mps2[i] = static_cast<float>(foot.clip.accel_mps2(i));
     }
+    h.gyro_clip_radps = static_cast<float>(foot.clip.gyro_radps);
+    h.clip_max_run = static_cast<uint16_t>(foot.clip.max_run);
     const auto finite = [](const float* v, int k) {
       for (int i = 0; i < k; ++i)
         if (!std::isfinite(v[i])) return false;
