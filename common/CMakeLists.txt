@@ -7,6 +7,7 @@ add_library(magstride_common STATIC
   nav/clip_repair.cpp
   nav/foot_navigator.cpp
   pipeline/nav_pipeline.cpp
+  pipeline/sample_screen.cpp
   pipeline/pipeline_defaults.cpp
   protocol/can_protocol.cpp
   protocol/candump_log.cpp

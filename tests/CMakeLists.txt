@@ -30,6 +30,7 @@ magstride_test(sim_tests
   unit/sim_consistency_test.cpp
   unit/scenario_test.cpp)
 magstride_test(recording_tests unit/recording_test.cpp)
+magstride_test(screen_tests unit/sample_screen_test.cpp)
 magstride_test(calib_tests unit/calib_test.cpp unit/relpose_ceres_test.cpp)
 magstride_test(firmware_tests unit/driver_test.cpp integration/fault_injection_test.cpp integration/sil_replay_test.cpp)
 target_link_libraries(firmware_tests PRIVATE magstride_app magstride_emul)

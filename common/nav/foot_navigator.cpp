@@ -251,6 +251,26 @@ void FootNavigator<T>::note_gap(const Vec3<T>& shift_m, T dyaw_rad) {
   gap_dyaw_rad_ = dyaw_rad;
 }
 
+template <typename T>
+void FootNavigator<T>::note_time_rebase() {
+  have_input_ = false;
+  gap_after_us_ = INT64_MIN;
+  // The stance timing measured durations on the old clock.
+  segmenter_.reset();
+}
+
+template <typename T>
+void FootNavigator<T>::restart_from(const NavState<T>& good, const typename ErrorStateFilter<T>::Cov& good_P) {
+  state_ = good;
+  state_.vel_n_mps.setZero();
+  // The good covariance keeps what the stances taught the filter about its
+  // biases and tilt (re-initialised, the restarted foot re-learned them and
+  // ended 2.6 m off after 30 m in NumericGuard's test).
+  filter_.covariance() = good_P;
+  strapdown_.reset_history();
+  note_gap(Vec3<T>::Zero(), T(0));
+}
+
 template class FootNavigator<float>;
 template class FootNavigator<double>;
 

@@ -123,6 +123,14 @@ class FootNavigator {
   // dyaw_rad turns its heading likewise (the other foot's turn meanwhile,
   // relative to the two feet's last common stance).
   void note_gap(const Vec3<T>& shift_m, T dyaw_rad);
+  // The input's clock restarted (the sample screen saw the time continue
+  // from a sample stamped before the last): after note_gap, so that the
+  // next sample, earlier than the last, is taken as the first after the gap.
+  void note_time_rebase();
+  // The numeric guard's recovery (NavPipeline): back to `good` and its
+  // covariance (a state that passed the guard, at rest), then restarted at
+  // the first stance as across a gap.
+  void restart_from(const NavState<T>& good, const typename ErrorStateFilter<T>::Cov& good_P);
 
   const NavState<T>& state() const { return state_; }
   NavState<T>& mutable_state() { return state_; }

@@ -36,12 +36,72 @@ template <typename T>
 NavPipeline<T>::NavPipeline(const PipelineConfig<T>& config)
     : config_(config),
       feet_{FootNavigator<T>(config.foot[kLeftFoot]), FootNavigator<T>(config.foot[kRightFoot])},
-      corrector_(config.relpose) {}
+      corrector_(config.relpose),
+      screens_{SampleScreen<T>(config.screen[kLeftFoot]), SampleScreen<T>(config.screen[kRightFoot])} {
+  for (int i = 0; i < kFootCount; ++i) good_P_[i] = feet_[i].filter().covariance();
+}
+
+template <typename T>
+bool NavPipeline<T>::healthy(const FootNavigator<T>& nav, bool& non_finite) {
+  const NavState<T>& s = nav.state();
+  const auto& P = nav.filter().covariance();
+  non_finite = !(s.pos_n_m.allFinite() && s.vel_n_mps.allFinite() && s.q_nav_from_body.coeffs().allFinite() &&
+                 s.accel_bias_b_mps2.allFinite() && s.gyro_bias_b_radps.allFinite() && P.allFinite());
+  if (non_finite) return false;
+  const T qn = s.q_nav_from_body.squaredNorm();
+  if (!(qn > T(0.5) && qn < T(1.5))) return false;
+  constexpr int n = ErrorStateFilter<T>::kN;
+  for (int i = 0; i < n; ++i)
+    if (!(P(i, i) >= T(0))) return false;
+  // 1 % of slack: a correlation computed as 1.0001 from rounding is no
+  // failure; a lost positive definiteness shows far beyond it.
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (P(i, j) * P(i, j) > T(1.01) * P(i, i) * P(j, j)) return false;
+  return true;
+}
+
+template <typename T>
+void NavPipeline<T>::guard(int i, PipelineOutput<T>& out) {
+  bool non_finite = false;
+  if (healthy(feet_[i], non_finite)) {
+    if (out.foot[i].valid && out.foot[i].in_stance && out.foot[i].aligned) {
+      good_state_[i] = feet_[i].state();
+      good_P_[i] = feet_[i].filter().covariance();
+    }
+    return;
+  }
+  ++numeric_resets_[i];
+  if (non_finite) ++non_finite_states_[i];
+  feet_[i].restart_from(good_state_[i], good_P_[i]);
+  corrector_.note_gap();
+  out.numeric_reset[i] = true;
+  out.foot[i].valid = false;
+  out.foot[i].state = feet_[i].state();
+}
+
+template <typename T>
+void NavPipeline<T>::restart_across_gap(int i, bool other_ok, const Vec3<T>& other_start_m) {
+  const int other = 1 - i;
+  T dyaw = T(0);
+  if (other_ok && have_rel_yaw_) {
+    // This foot's heading: the other's at its last stance, plus their
+    // offset at the last common stance.
+    const T want = i == kLeftFoot ? stance_yaw_[other] + rel_yaw_left_right_ : stance_yaw_[other] - rel_yaw_left_right_;
+    dyaw = wrap_pi(want - yaw_of(feet_[i].state()));
+  }
+  feet_[i].note_gap(other_ok ? Vec3<T>(feet_[other].state().pos_n_m - other_start_m) : Vec3<T>::Zero(), dyaw);
+}
 
 template <typename T>
 PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
   PipelineOutput<T> out;
   out.time_us = input.time_us;
+  bool mag_valid = input.mag_valid;
+  if (mag_valid && config_.foot_present[kRightFoot]) {
+    mag_valid = screens_[kRightFoot].apply_mag(input.mag_uT);
+    out.mag_rejected = !mag_valid;
+  }
   for (int i = 0; i < kFootCount; ++i) {
     if (!config_.foot_present[i]) continue;
     const int other = 1 - i;
@@ -49,6 +109,7 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
     if (!input.imu_valid[i]) {
       if (!in_gap_[i]) {
         in_gap_[i] = true;
+        screens_[i].note_outage();
         gap_other_start_m_[i] = other_ok ? feet_[other].state().pos_n_m : Vec3<T>::Zero();
         corrector_.note_gap();
       }
@@ -56,17 +117,29 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
       out.foot[i].valid = false;
       continue;
     }
+    const SampleVerdict verdict = screens_[i].apply(input.imu[i]);
+    out.verdict[i] = verdict;
+    if (!accepted(verdict)) {
+      // Dropped, never integrated. A time out of order may be the first
+      // sample after an outage: where the other foot was then, in case the
+      // next sample confirms it (kAcceptedAfterGap).
+      if ((verdict == SampleVerdict::kTimeJump || verdict == SampleVerdict::kTimeBackwards) && !time_gap_open_[i]) {
+        time_gap_open_[i] = true;
+        time_gap_other_start_m_[i] = other_ok ? feet_[other].state().pos_n_m : Vec3<T>::Zero();
+      }
+      out.foot[i].time_us = input.time_us;
+      out.foot[i].valid = false;
+      continue;
+    }
     if (in_gap_[i]) {
       in_gap_[i] = false;
-      T dyaw = T(0);
-      if (other_ok && have_rel_yaw_) {
-        // This foot's heading: the other's at its last stance, plus their
-        // offset at the last common stance.
-        const T want = i == kLeftFoot ? stance_yaw_[other] + rel_yaw_left_right_ : stance_yaw_[other] - rel_yaw_left_right_;
-        dyaw = wrap_pi(want - yaw_of(feet_[i].state()));
-      }
-      feet_[i].note_gap(other_ok ? Vec3<T>(feet_[other].state().pos_n_m - gap_other_start_m_[i]) : Vec3<T>::Zero(), dyaw);
+      restart_across_gap(i, other_ok, gap_other_start_m_[i]);
+    } else if (verdict == SampleVerdict::kAcceptedAfterGap) {
+      restart_across_gap(i, other_ok, time_gap_other_start_m_[i]);
+      feet_[i].note_time_rebase();
+      corrector_.note_gap();
     }
+    time_gap_open_[i] = false;
     out.foot[i] = input.still_override[i] < 0 ? feet_[i].step(input.imu[i])
                                                : feet_[i].step(input.imu[i], input.still_override[i] != 0);
   }
@@ -130,7 +203,7 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
     const int d = feet_[kRightFoot].delay();
     const int len = d + 1;
     mag_fifo_[mag_head_] = input.mag_uT;
-    mag_valid_fifo_[mag_head_] = input.mag_valid;
+    mag_valid_fifo_[mag_head_] = mag_valid;
     mag_age_fifo_[mag_head_] = input.mag_age_us;
     mag_head_ = (mag_head_ + 1) % len;
     const int idx = mag_head_;  // oldest of the last len entries
@@ -141,6 +214,8 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
       out.foot[kRightFoot].state = feet_[kRightFoot].state();
     }
   }
+  for (int i = 0; i < kFootCount; ++i)
+    if (config_.foot_present[i]) guard(i, out);
   return out;
 }
 

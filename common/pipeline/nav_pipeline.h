@@ -9,6 +9,7 @@
 #include <cstdint>
 
 #include "common/nav/foot_navigator.h"
+#include "common/pipeline/sample_screen.h"
 #include "common/relpose/relpose_corrector.h"
 
 namespace magstride {
@@ -20,6 +21,7 @@ struct PipelineConfig {
   FootNavConfig<T> foot[kFootCount];
   bool foot_present[kFootCount] = {true, true};
   RelPoseConfig<T> relpose;  // the magnet correction (classical: off)
+  SampleScreenConfig<T> screen[kFootCount];  // the right's mag_full_scale_uT is the magnetometer's
 };
 
 template <typename T>
@@ -51,6 +53,12 @@ struct PipelineOutput {
   FootOutput<T> foot[kFootCount];
   bool fit_ran = false;  // a T_c/C_c fit ran at this step (result in `fit`)
   RelPoseFitResult<T> fit;
+  // What the screen said of each foot's sample (kAccepted where no sample
+  // came: imu_valid false or the foot absent).
+  SampleVerdict verdict[kFootCount] = {SampleVerdict::kAccepted, SampleVerdict::kAccepted};
+  bool mag_rejected = false;  // a reading marked valid that the screen refused
+  // The numeric guard restarted this foot at this step (see NavPipeline).
+  bool numeric_reset[kFootCount] = {false, false};
 };
 
 template <typename T>
@@ -68,17 +76,45 @@ class NavPipeline {
   FootNavigator<T>& mutable_foot(int i) { return feet_[i]; }
   bool present(int i) const { return config_.foot_present[i]; }
   const RelPoseCorrector<T>& corrector() const { return corrector_; }
+  const SampleScreen<T>& screen(int i) const { return screens_[i]; }
+  // The numeric guard: after every step, each foot's state and covariance
+  // must be finite, the covariance's diagonal positive and every 2x2
+  // principal minor non-negative (|P_ij|^2 <= P_ii P_jj, a necessary
+  // condition of positive semi-definiteness that costs 105 products; a full
+  // Cholesky would cost 15x more). A foot that fails restarts from its last
+  // good stance pose (FootNavigator::restart_from); nothing non-finite is
+  // output. Counts: restarts, and of those the ones whose state or
+  // covariance held a non-finite value.
+  uint32_t numeric_resets(int i) const { return numeric_resets_[i]; }
+  uint32_t non_finite_outputs(int i) const { return non_finite_states_[i]; }
 
  private:
+  // The guard's check (see numeric_resets); `non_finite` says why it failed.
+  static bool healthy(const FootNavigator<T>& nav, bool& non_finite);
+  void guard(int i, PipelineOutput<T>& out);
+  // note_gap for foot i, moved by the other's displacement since
+  // other_start_m (when other_ok) and turned to the heading their last
+  // common stance implies.
+  void restart_across_gap(int i, bool other_ok, const Vec3<T>& other_start_m);
+
   PipelineConfig<T> config_;
   FootNavigator<T> feet_[kFootCount];
   RelPoseCorrector<T> corrector_;
+  SampleScreen<T> screens_[kFootCount];
+  uint32_t numeric_resets_[kFootCount] = {0, 0}, non_finite_states_[kFootCount] = {0, 0};
+  // Each foot's last state that passed the guard in stance: where a reset
+  // restarts it.
+  NavState<T> good_state_[kFootCount];
+  typename ErrorStateFilter<T>::Cov good_P_[kFootCount];
   // Magnetometer readings delayed like the feet's outputs (FootNavigator::delay).
   Vec3<T> mag_fifo_[FootNavigator<T>::kMaxDelay + 1];
   bool mag_valid_fifo_[FootNavigator<T>::kMaxDelay + 1] = {};
   int32_t mag_age_fifo_[FootNavigator<T>::kMaxDelay + 1] = {};
   int mag_head_ = 0;
   bool in_gap_[kFootCount] = {false, false};
+  // A sample dropped for its time opened a possible gap (SampleScreen).
+  bool time_gap_open_[kFootCount] = {false, false};
+  Vec3<T> time_gap_other_start_m_[kFootCount] = {Vec3<T>::Zero(), Vec3<T>::Zero()};
   Vec3<T> gap_other_start_m_[kFootCount] = {Vec3<T>::Zero(), Vec3<T>::Zero()};
   // Heading of each foot at its last stance, and of the left relative to the
   // right at their last common stance: what a foot back from a gap turns to.

@@ -81,6 +81,7 @@ PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
     b.clip.gyro_radps = T(a.clip.gyro_radps);
     b.clip.accel_mps2 = a.clip.accel_mps2.template cast<T>();
     b.clip.max_run = a.clip.max_run;
+    cfg.screen[f] = cfg_d.screen[f].template cast<T>();
   }
   // All of it: before, 25 of its 44 settings fell back to their defaults in
   // the float configuration the firmware runs.

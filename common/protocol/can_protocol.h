@@ -102,6 +102,8 @@ enum FaultFlag : uint16_t {
   kFaultStuckSensor = 1u << 4,
   kFaultWatchdog = 1u << 5,   // the last reset was the watchdog's
   kFaultInput = 1u << 6,      // the sample source failed (SIL: bad stream)
+  kFaultBadSample = 1u << 7,  // the sample screen dropped a sample (value or time) or restarted across a gap
+  kFaultNumericReset = 1u << 8,  // a foot's filter lost its numbers and restarted (NavPipeline's guard)
 };
 
 namespace can {

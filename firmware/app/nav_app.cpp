@@ -54,6 +54,11 @@ bool NavApp::cycle() {
   }
   set_fault(faults);
   const PipelineOutput<float> out = pipeline_.step(in);
+  for (int f = 0; f < kFootCount; ++f) {
+    if (out.verdict[f] != SampleVerdict::kAccepted) set_fault(kFaultBadSample);
+    if (out.numeric_reset[f]) set_fault(kFaultNumericReset);
+  }
+  if (out.mag_rejected) set_fault(kFaultBadSample);
   if (samples_ == 0) send_identity(in.time_us);
   ++samples_;
   for (int f = 0; f < kFootCount; ++f) {

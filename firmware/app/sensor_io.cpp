@@ -2,6 +2,18 @@
 
 namespace magstride {
 
+void SensorIo::configure_screen(PipelineConfig<float>& cfg) {
+  // 0.1 % above the largest word's value: the same float product the driver
+  // forms must pass.
+  constexpr float kWordMax = 32767.f * 1.001f;
+  constexpr float kDegToRad = 3.14159265358979f / 180.f;
+  for (auto& s : cfg.screen) {
+    s.gyro_full_scale_radps = kWordMax * Adis16470::kGyroLsbDps * kDegToRad;
+    s.accel_full_scale_mps2 = kWordMax * Adis16470::kAccelLsbG * 9.80665f;
+    s.mag_full_scale_uT = kWordMax * Lis3mdl::kUtPerLsb;
+  }
+}
+
 uint16_t SensorIo::init(uint16_t adis_dec_rate) {
   uint16_t faults = 0;
   if (imu_[kLeftFoot]->init(adis_dec_rate) != SensorStatus::kOk) faults |= kFaultImuLeft;

@@ -34,6 +34,12 @@ class FrameSink {
 
 class SensorIo : public AppIo {
  public:
+  // The sample screen's full scales from these parts' output words (a
+  // reading at the end of the int16 range is a saturated reading, not a bad
+  // one: ClipRepair's business): ADIS16470 57.2 rad/s and 401.7 m/s^2,
+  // LIS3MDL at +-16 gauss 1915 uT. A port calls it on its configuration.
+  static void configure_screen(PipelineConfig<float>& cfg);
+
   static constexpr int kStuckCycles = 4;
   // Consecutive failed reads after which the IMU counts as lost (measured: a
   // restart across a 20-30 ms outage costs more than holding the sample): the pipeline

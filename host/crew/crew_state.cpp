@@ -195,9 +195,9 @@ std::string node_state_json(const NodeState& s, const std::string& incident) {
   o += "\",\"fault_flags\":" + std::to_string(s.fault_flags);
   o += ",\"faults\":[";
   static const char* kFaultNames[] = {"imu_left", "imu_right", "mag", "mag_saturated", "stuck_sensor", "watchdog",
-                                      "input"};
+                                      "input", "bad_sample", "numeric_reset"};
   bool first = true;
-  for (int b = 0; b < 7; ++b) {
+  for (int b = 0; b < int(sizeof kFaultNames / sizeof kFaultNames[0]); ++b) {
     if (!(s.fault_flags & (1u << b))) continue;
     if (!first) o += ',';
     first = false;

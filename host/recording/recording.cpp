@@ -22,12 +22,23 @@ bool read_csv(const std::string& path, CsvTable& t, std::string& error) {
     error = path + ": cannot open (" + std::strerror(errno) + ")";
     return false;
   }
+  return parse_csv(f, path, t, error);
+}
+
+bool parse_csv(std::istream& f, const std::string& path, CsvTable& t, std::string& error) {
+  t = CsvTable();
   std::string line;
   if (!std::getline(f, line)) {
     error = path + ":1: empty file (expected a header line)";
     return false;
   }
   if (!line.empty() && line.back() == '\r') line.pop_back();
+  // The fields are read as C strings: a NUL (a file cut off or padded where
+  // it was written) would end a line early and keep what came before.
+  if (line.find('\0') != std::string::npos) {
+    error = path + ":1: NUL byte in the header";
+    return false;
+  }
   {
     std::stringstream h(line);
     std::string cell;
@@ -49,6 +60,10 @@ bool read_csv(const std::string& path, CsvTable& t, std::string& error) {
     ++lineno;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty()) continue;
+    if (line.find('\0') != std::string::npos) {
+      error = path + ":" + std::to_string(lineno) + ": NUL byte in the line";
+      return false;
+    }
     const char* p = line.c_str();
     size_t fields = 0;
     while (true) {
@@ -221,11 +236,18 @@ bool load_recording(const std::string& path, Recording& rec, std::string& error)
     return false;
   }
   rec.rows = t.rows;
+  rec.lines = t.lines;
   rec.time_us.resize(t.rows);
   for (size_t r = 0; r < t.rows; ++r) {
     const double ts = t.at(r, tc);
     if (std::isnan(ts)) {
       error = path + ":" + std::to_string(r + 2) + ": t_s is nan";
+      return false;
+    }
+    // Beyond +-1e12 s (31,700 years) no clock stamps a sample, and llround
+    // of it would leave int64_t.
+    if (!(std::fabs(ts) <= 1e12)) {
+      error = path + ":" + std::to_string(t.lines[r]) + ": t_s beyond +-1e12 s";
       return false;
     }
     rec.time_us[r] = std::llround(ts * 1e6);

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <istream>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,9 @@ struct CsvTable {
 // Strict reader: header line, then rows with exactly as many numeric fields
 // (or "nan"). Returns false with "FILE:LINE: message" on the first bad line.
 bool read_csv(const std::string& path, CsvTable& table, std::string& error);
+// read_csv on text already open (the fuzz target's way in, tests/fuzz/):
+// `name` stands for the file in the messages.
+bool parse_csv(std::istream& in, const std::string& name, CsvTable& table, std::string& error);
 
 // Writes to PATH.partial and renames on close(), so a failed run never leaves
 // a truncated file under the final name.
@@ -75,6 +79,7 @@ struct Recording {
   std::string path;
   bool two_feet = false;
   std::vector<int64_t> time_us;
+  std::vector<size_t> lines;  // the file's line number of each row (for messages)
   FootData feet[2];  // 0 left (magnet boot), 1 right (magnetometer boot)
   // Counters of what the reader found (the navigation counts the rest).
   size_t rows = 0, nan_imu_rows = 0, repeated_rows = 0, zero_dt_rows = 0, negative_dt_rows = 0;

@@ -11,7 +11,8 @@ const SVGNS = "http://www.w3.org/2000/svg";
 const PALETTE = ["#1f5fbf", "#2a9d3a", "#7b3fb5", "#00838f", "#c2185b", "#5d4037", "#3949ab", "#6b8e23"];
 const FAULT_NAMES = {
   imu_left: "left IMU", imu_right: "right IMU", mag: "magnetometer", mag_saturated: "mag saturated",
-  stuck_sensor: "stuck sensor", watchdog: "watchdog", input: "input",
+  stuck_sensor: "stuck sensor", watchdog: "watchdog", input: "input", bad_sample: "bad sample",
+  numeric_reset: "numeric reset",
 };
 
 const model = {

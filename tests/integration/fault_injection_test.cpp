@@ -83,6 +83,7 @@ Outcome run(const Hook& hook, bool classical = false, const Tweak& tweak = nullp
                     const_cast<Hook*>(&hook));
   }
   PipelineConfig<float> cfg = sil_pipeline_config(w.header);
+  SensorIo::configure_screen(cfg);
   cfg.relpose.fit_in_step = false;
   if (classical) cfg.relpose.mode = CorrectionMode::kClassical;
   if (tweak) tweak(cfg);

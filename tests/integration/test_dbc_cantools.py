@@ -131,7 +131,8 @@ TYPES = {
         Field("fault_flags", U16, "mask", 16,
               [("FaultImuLeft", 0, 1), ("FaultImuRight", 1, 1), ("FaultMag", 2, 1), ("FaultMagSaturated", 3, 1),
                ("FaultStuckSensor", 4, 1), ("FaultWatchdog", 5, 1), ("FaultInput", 6, 1),
-               ("FaultReserved", 7, 9)])]),
+               ("FaultBadSample", 7, 1), ("FaultNumericReset", 8, 1),
+               ("FaultReserved", 9, 7)])]),
     9: ("Health", 1000, [
         Field("missed_deadlines", U16, "mask", 16, [("MissedDeadlines", 0, 16)]),
         Field("fits_applied", U16, "mask", 16, [("FitsApplied", 0, 16)]),

@@ -48,6 +48,9 @@ TEST(Csv, ErrorsNameFileLineAndField) {
   EXPECT_NE(err.find("1 fields, header has 2"), std::string::npos) << err;
   EXPECT_FALSE(read_csv(write_file("empty.csv", ""), t, err));
   EXPECT_FALSE(read_csv("/nonexistent/file.csv", t, err));
+  // A NUL ended the line's C string: "1,2" was kept and ",3" dropped.
+  EXPECT_FALSE(read_csv(write_file("nul.csv", std::string("a,b\n0,1\n1,2\0,3\n", 15)), t, err));
+  EXPECT_NE(err.find("nul.csv:3: NUL byte"), std::string::npos) << err;
 }
 
 TEST(Csv, WriterIsAtomic) {
@@ -326,8 +329,9 @@ TEST(Recording, MagnetometerInstantGivesTheReadingsAge) {
 namespace magstride::rec {
 namespace {
 
-// A row not after the last one the navigator took is skipped by it; the
-// evaluation must skip the same rows when it files outputs by row, also
+// A row stamped a little before the last accepted one is dropped by the
+// pipeline's sample screen; the evaluation must skip the same rows when it
+// files outputs by row, also
 // after times 10, 20, 15, 18 ms (18 follows 15 but not 20). Every other row
 // keeps the estimate of a recording without those rows.
 TEST(Recording, BackwardRowsLeaveTheOtherRowsWhereTheyBelong) {

@@ -2,6 +2,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <map>
 #include <string>
 
 #include "tools/eval/evaluation.h"
@@ -16,6 +17,8 @@ shared/data/README.md (or the simulator's two-foot extension) and reports the
 error against its truth columns.
 
   --json              print one JSON object instead of the table
+  --strict            exit 2 if the sample screen dropped or restarted across
+                      any sample (see below), after reporting them
   --track FILE.csv    write the estimated track (t_s, per foot x,y,z,stance)
   --fits FILE.csv     write every T_c/C_c fit (time, segment start, status,
                       applied, pivot, T_c, rotation; world frame when known;
@@ -77,14 +80,59 @@ error against its truth columns.
                       .nav sets 9.05), accel_clip_x/y/z (m/s^2: the same for
                       each accelerometer axis; the GX5-25's .nav sets y and
                       z to 62.5), gyro_clip_max_run_s (the longest run
-                      repaired, gyro or accelerometer, default 0.08 s); SI
-                      units
+                      repaired, gyro or accelerometer, default 0.08 s),
+                      accel_full_scale (m/s^2, default 420), gyro_full_scale
+                      (rad/s, default 70), mag_full_scale (uT, default 5000):
+                      a sample beyond is dropped; max_step_s (default 0.05:
+                      the longest time step integrated across); SI units
   -h, --help          this text
+
+Bad samples: the navigation's sample screen (common/pipeline/sample_screen.h)
+drops a sample with a value not finite or beyond full scale (the
+accel_full_scale, gyro_full_scale, mag_full_scale settings), a repeated time,
+a time before the last or more than max_step_s after it; a time that
+continues from a dropped one restarts the foot across the gap. Each kind is
+warned on stderr with the first lines (FILE:LINE), counted in the table and
+in the JSON's bad_samples; the run goes on (exit 0) unless --strict.
 )";
 
 [[noreturn]] void die(const std::string& m) {
   std::fprintf(stderr, "magstride-eval: %s\n", m.c_str());
   std::exit(2);
+}
+
+// Warns on stderr about what the sample screen and the numeric guard did,
+// FILE:LINE for the first rows of each kind; returns the total.
+size_t report_bad_samples(const rec::Recording& r, const eval::EvalResult& res) {
+  static const std::map<std::string, const char*> kWhat = {
+      {"non_finite", "a value not finite: sample dropped"},
+      {"beyond_full_scale", "a value beyond the full scale: sample dropped"},
+      {"repeated_time", "the time repeats the last sample's: sample dropped"},
+      {"time_backwards", "the time goes back: sample dropped"},
+      {"time_jump", "the time jumps forward beyond max_step_s: sample dropped"},
+      {"time_rebase", "the time continues from a dropped sample's: the foot restarts across the gap"},
+      {"mag_rejected", "a magnetometer value not finite or beyond its full scale: reading dropped"},
+      {"numeric_reset", "the filter lost its numbers (not finite or not positive definite): the foot restarts"}};
+  const char* foot_name[2] = {"left", "right"};
+  size_t total = 0;
+  for (int f = 0; f < 2; ++f) {
+    for (const auto& [kind, count] : res.issues[f].count) {
+      total += count;
+      const auto& rows = res.issues[f].first_rows.at(kind);
+      for (size_t i = 0; i < rows.size(); ++i) {
+        const size_t line = rows[i] < r.lines.size() ? r.lines[rows[i]] : rows[i] + 2;
+        std::fprintf(stderr, "magstride-eval: %s:%zu: %s foot: %s\n", r.path.c_str(), line, foot_name[f],
+                     kWhat.count(kind) ? kWhat.at(kind) : kind.c_str());
+      }
+      if (count > rows.size())
+        std::fprintf(stderr, "magstride-eval: %s: %s foot: %zu more of '%s' (bad_samples in --json)\n", r.path.c_str(),
+                     foot_name[f], count - rows.size(), kind.c_str());
+    }
+  }
+  if (total > 0)
+    std::fprintf(stderr, "magstride-eval: %s: %zu bad samples in all (bad_samples in --json; --strict refuses them)\n",
+                 r.path.c_str(), total);
+  return total;
 }
 
 std::string fmt(const nlohmann::json& j, const char* key, const char* f = "%.3f") {
@@ -99,7 +147,7 @@ int main(int argc, char** argv) {
   eval::EvalOptions opt;
   opt.sensor_params_dir = std::string(MAGSTRIDE_SOURCE_DIR) + "/tools/params/nav";
   std::string path, track, plot, fits_path;
-  bool json_out = false;
+  bool json_out = false, strict = false;
   std::string zv_arg;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -115,6 +163,7 @@ int main(int argc, char** argv) {
     };
     if (a == "-h" || a == "--help") { std::fputs(kUsage, stdout); return 0; }
     else if (a == "--json") json_out = true;
+    else if (a == "--strict") strict = true;
     else if (a == "--track") track = next();
     else if (a == "--fits") fits_path = next();
     else if (a == "--plot") plot = next();
@@ -174,6 +223,8 @@ int main(int argc, char** argv) {
   }
   eval::EvalResult res;
   if (!eval::evaluate(r, opt, res, error)) die(error);
+  const size_t bad = report_bad_samples(r, res);
+  if (strict && bad > 0) die(path + ": " + std::to_string(bad) + " bad samples (--strict)");
   if (!track.empty() && !eval::write_track_csv(r, res, track, error)) die(error);
   if (!fits_path.empty() && !eval::write_fits_csv(r, res, fits_path, error)) die(error);
   if (!plot.empty()) {
@@ -203,6 +254,14 @@ int main(int argc, char** argv) {
   for (const auto& row : rows) {
     std::printf("%-28s %12s", row[0], fmt(m, row[0], row[1]).c_str());
     for (auto it = m["feet"].begin(); it != m["feet"].end(); ++it) std::printf(" %12s", fmt(it.value(), row[0], row[1]).c_str());
+    std::printf("\n");
+  }
+  {
+    const auto& b = m["bad_samples"];
+    std::printf("\nbad samples    %zu", b["total"].get<size_t>());
+    for (auto it = b.begin(); it != b.end(); ++it)
+      if (it.key() != "total" && it.key() != "feet" && it.value().get<size_t>() > 0)
+        std::printf(", %s %zu", it.key().c_str(), it.value().get<size_t>());
     std::printf("\n");
   }
   if (!plot.empty()) std::printf("\nplot           %s\n", plot.c_str());

@@ -31,6 +31,13 @@ using nlohmann::json;
 
 json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
+void note_issue(EvalResult& out, int foot, size_t row, const char* kind) {
+  SampleIssues& s = out.issues[foot];
+  ++s.count[kind];
+  auto& rows = s.first_rows[kind];
+  if (rows.size() < SampleIssues::kFirstRows) rows.push_back(row);
+}
+
 template <typename T>
 void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg_d,
                     const std::vector<uint8_t>& zv_labels, EvalResult& out) {
@@ -50,38 +57,30 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
   // Outputs lag the inputs by the navigator's delay (FootNavigator::delay:
   // the detector's look-ahead, the clip repair's when on);
   // each output is stored at the index of the sample it is about, and rows no
-  // output covered (skipped repeats, NaN rows, the last look-ahead) carry the
-  // previous estimate forward.
+  // output covered (samples the screen dropped, the last look-ahead) carry
+  // the previous estimate forward.
   std::vector<size_t> pushed[kFootCount];
   std::vector<uint8_t> filled[kFootCount];
   for (int f = 0; f < kFootCount; ++f) filled[f].assign(n, 0);
-  // The navigator skips a sample not after the last one it took (not the
-  // previous row: after 10, 20, 15 ms a row at 18 ms is skipped too).
-  bool have_last = false;
-  int64_t last_us = 0;
   PipelineInput<T> in;
   for (size_t k = 0; k < n; ++k) {
     in.time_us = rec.time_us[k];
-    bool usable = true;
     for (int f = 0; f < kFootCount; ++f) {
       if (!cfg.foot_present[f]) continue;
       in.imu[f].time_us = rec.time_us[k];
       in.imu[f].accel_b_mps2 = rec.feet[f].accel_mps2[k].template cast<T>();
       in.imu[f].gyro_b_radps = rec.feet[f].gyro_radps[k].template cast<T>();
-      usable &= rec.feet[f].accel_mps2[k].allFinite() && rec.feet[f].gyro_radps[k].allFinite();
     }
-    if (!usable) continue;  // counted by the reader
-    const bool repeat = have_last && rec.time_us[k] <= last_us;
-    if (!repeat) {
-      have_last = true;
-      last_us = rec.time_us[k];
-    }
-    in.mag_valid = rec.feet[1].has_mag && rec.feet[1].mag_uT[k].allFinite();
+    // A missing magnetometer sample is `nan` in the format: no reading, not
+    // a bad one. A present one goes through the pipeline's screen.
+    in.mag_valid = rec.feet[1].has_mag && !rec.feet[1].mag_uT[k].hasNaN();
     if (in.mag_valid) in.mag_uT = rec.feet[1].mag_uT[k].template cast<T>();
     in.mag_age_us = in.mag_valid ? rec::mag_age_us(rec, k) : 0;
+    // Every row goes to the pipeline, whose sample screen decides (one rule
+    // for every input); a row it drops is taken back out of `pushed`.
     for (int f = 0; f < kFootCount; ++f) {
       if (!cfg.foot_present[f]) continue;
-      if (!repeat) pushed[f].push_back(k);
+      pushed[f].push_back(k);
       const size_t d = size_t(nav.foot(f).delay());
       in.still_override[f] = -1;
       if (!zv_labels.empty() && pushed[f].size() > d)
@@ -89,6 +88,14 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     }
     const uint32_t applied_before = nav.corrector().counters().applied;
     const PipelineOutput<T> o = nav.step(in);
+    for (int f = 0; f < kFootCount; ++f) {
+      if (!cfg.foot_present[f]) continue;
+      const SampleVerdict v = o.verdict[f];
+      if (!accepted(v)) pushed[f].pop_back();
+      if (v != SampleVerdict::kAccepted) note_issue(out, f, k, verdict_name(v));
+      if (o.numeric_reset[f]) note_issue(out, f, k, "numeric_reset");
+    }
+    if (o.mag_rejected) note_issue(out, kRightFoot, k, "mag_rejected");
     if (o.foot[kRightFoot].valid && o.foot[kRightFoot].event == StanceEvent::kStanceStart && !pushed[kRightFoot].empty())
       seg_start = long(pushed[kRightFoot][pushed[kRightFoot].size() - 1 - size_t(nav.foot(kRightFoot).delay())]);
     if (o.fit_ran && !pushed[kRightFoot].empty()) {
@@ -137,6 +144,11 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
   for (int f = 0; f < kFootCount; ++f)
     if (cfg.foot_present[f]) {
       out.feet[f].counters = nav.foot(f).counters();
+      // Rows dropped for their time are the screen's now (repeated and
+      // backwards stamps); the navigator's own check stays behind it.
+      out.feet[f].counters.zero_dt += nav.screen(f).counters().repeated_time;
+      out.feet[f].counters.negative_dt += nav.screen(f).counters().time_backwards;
+      out.feet[f].counters.samples += nav.screen(f).counters().dropped();
       out.feet[f].gyro_clip = nav.foot(f).gyro_clip_counters();
       out.feet[f].accel_clip = nav.foot(f).accel_clip_counters();
     }
@@ -296,7 +308,8 @@ const std::vector<std::string>& param_names() {
       "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks", "window_s", "fast_window_s",
       "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "still_ambient_turns", "donning_from_truth",
       "forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z", "rocker", "rocker_flat_rate", "gyro_clip",
-      "gyro_clip_max_run_s", "accel_clip_x", "accel_clip_y", "accel_clip_z"};
+      "gyro_clip_max_run_s", "accel_clip_x", "accel_clip_y", "accel_clip_z", "accel_full_scale",
+      "gyro_full_scale", "mag_full_scale", "max_step_s"};
   return names;
 }
 
@@ -315,7 +328,8 @@ bool param_value_ok(const std::string& name, double value, std::string& why) {
     why = "must be 0 (off) or a positive specific force";
     return false;
   }
-  if (name == "gyro_clip_max_run_s" && !(value > 0)) {
+  if ((name == "gyro_clip_max_run_s" || name.find("full_scale") != std::string::npos || name == "max_step_s") &&
+      !(value > 0)) {
     why = "must be positive";
     return false;
   }
@@ -379,6 +393,14 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
         cfg.relpose.fit.variant = value != 0.0 ? FitVariant::kGeomagneticResidual : FitVariant::kFieldMatching;
       } else if (name == "gyro_clip_max_run_s") {
         f.clip.max_run = clip_run_samples(value, rate_hz);
+      } else if (name == "accel_full_scale") {
+        for (auto& sc : cfg.screen) sc.accel_full_scale_mps2 = value;
+      } else if (name == "gyro_full_scale") {
+        for (auto& sc : cfg.screen) sc.gyro_full_scale_radps = value;
+      } else if (name == "mag_full_scale") {
+        for (auto& sc : cfg.screen) sc.mag_full_scale_uT = value;
+      } else if (name == "max_step_s") {
+        for (auto& sc : cfg.screen) sc.max_step_us = int64_t(std::llround(value * 1e6));
       } else if (name == "rocker") {
         rocker = value != 0.0;
       } else if (double* slot = param_slot(f, name)) {
@@ -602,6 +624,30 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
                              {"large_residual", out.fits.by_status[4]}}}};
   m["counts"] = {{"nan_imu_rows", rec.nan_imu_rows}, {"repeated_rows", rec.repeated_rows},
                  {"zero_dt_rows", rec.zero_dt_rows}, {"negative_dt_rows", rec.negative_dt_rows}};
+  {
+    // The screen's and the guard's count per kind, summed over the feet, and
+    // per foot with the file's line numbers of the first rows.
+    json total = {{"total", 0}};
+    for (const char* kind : {"non_finite", "beyond_full_scale", "repeated_time", "time_backwards", "time_jump",
+                             "time_rebase", "mag_rejected", "numeric_reset"})
+      total[kind] = 0;
+    json per_foot = json::object();
+    const char* names[2] = {"left", "right"};
+    for (int f = 0; f < kFootCount; ++f) {
+      if (!out.feet[f].present) continue;
+      json fj = json::object();
+      for (const auto& [kind, c] : out.issues[f].count) {
+        total[kind] = total[kind].get<size_t>() + c;
+        total["total"] = total["total"].get<size_t>() + c;
+        json lines = json::array();
+        for (size_t r : out.issues[f].first_rows.at(kind)) lines.push_back(r < rec.lines.size() ? rec.lines[r] : r + 2);
+        fj[kind] = {{"count", c}, {"first_lines", lines}};
+      }
+      per_foot[names[f]] = fj;
+    }
+    total["feet"] = per_foot;
+    m["bad_samples"] = total;
+  }
 
   bool loop = false;
   if (rec.has_sidecar && rec.sidecar.contains("ground_truth")) {

@@ -3,6 +3,7 @@
 // re-implemented here.
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -97,7 +98,22 @@ struct FitRecord {
   int used = 0;        // samples the fit used
 };
 
+// What the pipeline's sample screen and numeric guard did to one foot's
+// samples, per kind (verdict_name's, plus "mag_rejected" and
+// "numeric_reset"): how many, and the recording rows of the first few.
+struct SampleIssues {
+  static constexpr size_t kFirstRows = 5;
+  std::map<std::string, size_t> count;
+  std::map<std::string, std::vector<size_t>> first_rows;
+  size_t total() const {
+    size_t n = 0;
+    for (const auto& [kind, c] : count) n += c;
+    return n;
+  }
+};
+
 struct EvalResult {
+  SampleIssues issues[2];
   long merge_index = -1;   // corrected modes: when the feet began sharing a frame
   std::vector<FitRecord> fit_log;
   RelPoseCounters fits;

@@ -150,6 +150,7 @@ extern "C" int magstride_main() {
     return 1;
   }
   PipelineConfig<float> cfg = sil_pipeline_config(h);
+  SensorIo::configure_screen(cfg);
   cfg.relpose.fit_in_step = false;  // thread mode runs it (below)
   auto* source = new (g_source_storage)
       SilSensorSource(&g_reader, static_cast<uint32_t>(1e6f / h.rate_hz + 0.5f), &g_sink);
