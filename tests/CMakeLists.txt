@@ -52,6 +52,13 @@ add_test(NAME no_heap_check_catches_malloc
   COMMAND bash "${PROJECT_SOURCE_DIR}/tests/build/check_catches_malloc.sh" "${PROJECT_SOURCE_DIR}"
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 
+# Damaged recordings: warned with FILE:LINE, counted, tracked on; --strict exits 2.
+add_test(NAME eval_bad_samples
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_bad_samples.py" $<TARGET_FILE:magstride-eval>
+          "${MAGSTRIDE_TEST_DATA_DIR}"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(eval_bad_samples PROPERTIES TIMEOUT 300)
+
 # The accuracy tool's JSON interface.
 add_test(NAME accuracy_tool_json_interface
   COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_accuracy_tool.py"
