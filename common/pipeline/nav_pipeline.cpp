@@ -42,17 +42,23 @@ NavPipeline<T>::NavPipeline(const PipelineConfig<T>& config)
 }
 
 template <typename T>
-bool NavPipeline<T>::healthy(const FootNavigator<T>& nav, bool& non_finite) {
+bool NavPipeline<T>::healthy(const FootNavigator<T>& nav, bool full, bool& non_finite) {
   const NavState<T>& s = nav.state();
   const auto& P = nav.filter().covariance();
+  constexpr int n = ErrorStateFilter<T>::kN;
+  // Every step: the state and the diagonal. A non-finite value anywhere in P
+  // reaches the diagonal at the next predict (F P F^T mixes every entry
+  // into it), so a diagonal check finds it a step later at most.
   non_finite = !(s.pos_n_m.allFinite() && s.vel_n_mps.allFinite() && s.q_nav_from_body.coeffs().allFinite() &&
-                 s.accel_bias_b_mps2.allFinite() && s.gyro_bias_b_radps.allFinite() && P.allFinite());
+                 s.accel_bias_b_mps2.allFinite() && s.gyro_bias_b_radps.allFinite() && P.diagonal().allFinite());
   if (non_finite) return false;
   const T qn = s.q_nav_from_body.squaredNorm();
   if (!(qn > T(0.5) && qn < T(1.5))) return false;
-  constexpr int n = ErrorStateFilter<T>::kN;
   for (int i = 0; i < n; ++i)
     if (!(P(i, i) >= T(0))) return false;
+  if (!full) return true;
+  non_finite = !P.allFinite();
+  if (non_finite) return false;
   // 1 % of slack: a correlation computed as 1.0001 from rounding is no
   // failure; a lost positive definiteness shows far beyond it.
   for (int i = 0; i < n; ++i)
@@ -63,9 +69,15 @@ bool NavPipeline<T>::healthy(const FootNavigator<T>& nav, bool& non_finite) {
 
 template <typename T>
 void NavPipeline<T>::guard(int i, PipelineOutput<T>& out) {
+  // The full check (and the capture of a good state) at each stance end:
+  // once a stride, where the state is at its best (the stance's ZUPTs done)
+  // and the foot about to swing; the cheap part every step (measured on the
+  // M7: the full check and capture at every stance sample cost 7,600
+  // instructions a two-foot sample, 1.2 % of the CPU).
+  const bool full = out.foot[i].valid && out.foot[i].aligned && out.foot[i].event == StanceEvent::kStanceEnd;
   bool non_finite = false;
-  if (healthy(feet_[i], non_finite)) {
-    if (out.foot[i].valid && out.foot[i].in_stance && out.foot[i].aligned) {
+  if (healthy(feet_[i], full, non_finite)) {
+    if (full) {
       good_state_[i] = feet_[i].state();
       good_P_[i] = feet_[i].filter().covariance();
     }

@@ -77,20 +77,21 @@ class NavPipeline {
   bool present(int i) const { return config_.foot_present[i]; }
   const RelPoseCorrector<T>& corrector() const { return corrector_; }
   const SampleScreen<T>& screen(int i) const { return screens_[i]; }
-  // The numeric guard: after every step, each foot's state and covariance
-  // must be finite, the covariance's diagonal positive and every 2x2
-  // principal minor non-negative (|P_ij|^2 <= P_ii P_jj, a necessary
-  // condition of positive semi-definiteness that costs 105 products; a full
+  // The numeric guard: after every step each foot's state and covariance
+  // diagonal must be finite, the diagonal non-negative and the quaternion
+  // near unit; at each stance end also the whole covariance finite and
+  // every 2x2 principal minor non-negative (|P_ij|^2 <= P_ii P_jj, a
+  // necessary condition of positive semi-definiteness for 105 products; a
   // Cholesky would cost 15x more). A foot that fails restarts from its last
-  // good stance pose (FootNavigator::restart_from); nothing non-finite is
-  // output. Counts: restarts, and of those the ones whose state or
-  // covariance held a non-finite value.
+  // stance end that passed (FootNavigator::restart_from); nothing
+  // non-finite is output. Counts: restarts, and of those the ones whose
+  // state or covariance held a non-finite value.
   uint32_t numeric_resets(int i) const { return numeric_resets_[i]; }
   uint32_t non_finite_outputs(int i) const { return non_finite_states_[i]; }
 
  private:
   // The guard's check (see numeric_resets); `non_finite` says why it failed.
-  static bool healthy(const FootNavigator<T>& nav, bool& non_finite);
+  static bool healthy(const FootNavigator<T>& nav, bool full, bool& non_finite);
   void guard(int i, PipelineOutput<T>& out);
   // note_gap for foot i, moved by the other's displacement since
   // other_start_m (when other_ok) and turned to the heading their last
@@ -102,8 +103,8 @@ class NavPipeline {
   RelPoseCorrector<T> corrector_;
   SampleScreen<T> screens_[kFootCount];
   uint32_t numeric_resets_[kFootCount] = {0, 0}, non_finite_states_[kFootCount] = {0, 0};
-  // Each foot's last state that passed the guard in stance: where a reset
-  // restarts it.
+  // Each foot's last stance-end state (and covariance) that passed the
+  // guard's full check: where a reset restarts it.
   NavState<T> good_state_[kFootCount];
   typename ErrorStateFilter<T>::Cov good_P_[kFootCount];
   // Magnetometer readings delayed like the feet's outputs (FootNavigator::delay).
