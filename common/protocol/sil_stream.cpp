@@ -80,15 +80,13 @@ void encode_sil_header(const SilHeader& h, uint8_t out[SilHeader::kBytes]) {
 }
 
 bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in) {
+  if ((p[68] & ~7u) != 0 || p[71] != 0) return false;
   PipelineInput<float> r;
   uint64_t t = 0;
   for (int i = 0; i < 8; ++i) t |= static_cast<uint64_t>(p[i]) << (8 * i);
   r.time_us = static_cast<int64_t>(t);
   float v[15];
-  for (int i = 0; i < 15; ++i) {
-    v[i] = get_f32(p + 8 + 4 * i);
-    if (!std::isfinite(v[i])) return false;
-  }
+  for (int i = 0; i < 15; ++i) v[i] = get_f32(p + 8 + 4 * i);
   for (int f = 0; f < kFootCount; ++f) {
     r.imu[f].time_us = r.time_us;
     r.imu[f].accel_b_mps2 = Vec3<float>(v[6 * f], v[6 * f + 1], v[6 * f + 2]);
@@ -96,6 +94,8 @@ bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in) {
   }
   r.mag_uT = Vec3<float>(v[12], v[13], v[14]);
   r.mag_valid = (p[68] & 1u) != 0;
+  r.imu_valid[kLeftFoot] = (p[68] & 2u) == 0;
+  r.imu_valid[kRightFoot] = (p[68] & 4u) == 0;
   r.mag_age_us = r.mag_valid ? int32_t(uint32_t(p[69]) | (uint32_t(p[70]) << 8)) : 0;
   in = r;
   return true;
@@ -111,7 +111,8 @@ void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kR
       put_f32(out + 20 + 24 * f + 4 * i, in.imu[f].gyro_b_radps(i));
     }
   for (int i = 0; i < 3; ++i) put_f32(out + 56 + 4 * i, in.mag_valid ? in.mag_uT(i) : 0.f);
-  out[68] = in.mag_valid ? 1u : 0u;
+  out[68] = static_cast<uint8_t>((in.mag_valid ? 1u : 0u) | (in.imu_valid[kLeftFoot] ? 0u : 2u) |
+                                 (in.imu_valid[kRightFoot] ? 0u : 4u));
   const int32_t a = in.mag_valid ? in.mag_age_us : 0;
   const uint16_t age = static_cast<uint16_t>(a < 0 ? 0 : (a > 65535 ? 65535 : a));
   out[69] = static_cast<uint8_t>(age & 0xFFu);

@@ -27,9 +27,14 @@
 //   0  i64 time_us
 //   8  6 x f32 left accel [m/s^2], gyro [rad/s];  32  6 x f32 right
 //   56 3 x f32 magnetometer [uT]
-//   68 u8 flags: bit0 magnetometer sample valid
+//   68 u8 flags: bit0 magnetometer sample valid; bit1 no left IMU sample,
+//      bit2 no right IMU sample (the link to that boot lost: its six values
+//      are not a reading); bits 3-7 zero
 //   69 u16 magnetometer sample age [us] (PipelineInput::mag_age_us; files
 //      written before it carry 0 here: taken at the record's time)  71 zero
+// Bits 1-2 took two of flags' bits that were always zero, so the version
+// stayed 3: a stream written before them reads as before (every IMU sample
+// present).
 #pragma once
 
 #include <cstddef>
@@ -60,8 +65,13 @@ struct SilHeader {
 bool decode_sil_header(const uint8_t* p, size_t n, SilHeader& h);
 void encode_sil_header(const SilHeader& h, uint8_t out[SilHeader::kBytes]);
 
-// False for non-finite values (the record is not used).
+// Any values, finite or not, are passed on as they are: the pipeline's
+// sample screen (common/pipeline/sample_screen.h) is the one rule that drops
+// and counts them. False only for a record whose structure is not this
+// layout's (a flags bit 3-7 or byte 71 set: a misaligned or foreign stream);
+// then `in` is unchanged. The flags' bits 1-2 become imu_valid false.
 bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in);
+// Writes imu_valid false as bits 1-2 (the six values as given).
 void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kRecordBytes]);
 
 // The pipeline configuration a stream asks for: the shared defaults, the

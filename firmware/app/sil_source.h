@@ -3,7 +3,8 @@
 // register-level emulators of the three parts, and reads it back through the
 // real drivers (SensorIo), so the posix process and the Cortex-M7 image in
 // QEMU run the same driver code as the boot. Faults are injected on the
-// emulators (emul()).
+// emulators (emul()); a record's missing IMU sample (flags bit 1/2) takes
+// that boot's link down on its emulator for the record.
 #pragma once
 
 #include <cstddef>
@@ -52,6 +53,7 @@ class SilSensorSource : public AppIo {
   SensorIo io_;
   uint32_t index_ = 0;
   bool stream_error_ = false;
+  bool stream_link_down_[kFootCount] = {false, false};  // the last record's flags bits 1-2
   void (*hook_)(uint32_t, SilEmulators&, void*) = nullptr;
   void* hook_ctx_ = nullptr;
 };

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,15 @@ sample with both IMUs and the magnetometer.
                       (default 80: 200 ms at 400 Hz, the MCU's fit budget)
   --seconds S         only the first S seconds
   --latitude-deg D    latitude (default 52.23, as magstride-eval)
+  --start-us T        the first record's time [us] (default: the recording's);
+                      the rest keep their intervals (tools/soak joins walks
+                      into one stream with it)
+  --drop-left D       the left (remote) IMU's link lost for D seconds at a
+                      time (flags bit 1: no left sample); 0: never (default)
+  --drop-every M      ... about every M minutes (default 5): each outage
+                      starts a uniform 0.5 M .. 1.5 M minutes after the last
+                      one began (the first after the recording's start)
+  --drop-seed N       the outages' random seed (default 1); same seed, same times
   -h, --help          this text
 )";
 
@@ -45,7 +55,15 @@ sample with both IMUs and the magnetometer.
 int main(int argc, char** argv) {
   std::string in_path, out_path, mode = "fused";
   int delay = 80;
-  double seconds = -1, lat_deg = 52.23;
+  double seconds = -1, lat_deg = 52.23, drop_s = 0, drop_every_min = 5;
+  long long start_us = -1;
+  unsigned long drop_seed = 1;
+  auto number = [](const std::string& opt, const std::string& v) {
+    char* end = nullptr;
+    const double x = std::strtod(v.c_str(), &end);
+    if (v.empty() || *end || !std::isfinite(x)) die(opt + " " + v + ": not a number");
+    return x;
+  };
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -60,6 +78,17 @@ int main(int argc, char** argv) {
     else if (a == "--fit-delay") delay = std::atoi(next().c_str());
     else if (a == "--seconds") seconds = std::atof(next().c_str());
     else if (a == "--latitude-deg") lat_deg = std::atof(next().c_str());
+    else if (a == "--start-us") {
+      const double v = number(a, next());
+      if (v < 0 || v > 9e15) die("--start-us must be 0..9e15");
+      start_us = static_cast<long long>(v);
+    } else if (a == "--drop-left") {
+      drop_s = number(a, next());
+      if (drop_s < 0 || drop_s > 3600) die("--drop-left must be 0..3600 s");
+    } else if (a == "--drop-every") {
+      drop_every_min = number(a, next());
+      if (!(drop_every_min > 0) || drop_every_min > 1e4) die("--drop-every must be > 0 minutes");
+    } else if (a == "--drop-seed") drop_seed = static_cast<unsigned long>(number(a, next()));
     else if (!a.empty() && a[0] == '-') die("unknown option '" + a + "' (see --help)");
     else in_path = a;
   }
@@ -125,16 +154,33 @@ int main(int argc, char** argv) {
       die((nav_path.empty() ? in_path : nav_path) + ": a lever or clip level beyond a float's range", 1);
   }
   std::vector<uint8_t> body;
-  size_t skipped = 0;
+  size_t skipped = 0, dropped = 0, outages = 0;
   const int64_t t0 = r.time_us.empty() ? 0 : r.time_us.front();
+  const int64_t shift_us = start_us >= 0 ? start_us - t0 : 0;
+  // Outage starts on the recording's own clock (from its first sample), so
+  // a seed says the same times whatever --start-us.
+  std::mt19937_64 drop_rng(drop_seed);
+  std::uniform_real_distribution<double> drop_gap(0.5, 1.5);
+  double next_drop_s = drop_s > 0 ? drop_gap(drop_rng) * drop_every_min * 60.0 : HUGE_VAL, drop_end_s = -1;
   for (size_t k = 0; k < r.time_us.size(); ++k) {
-    if (seconds > 0 && double(r.time_us[k] - t0) * 1e-6 > seconds) break;
+    const double t_s = double(r.time_us[k] - t0) * 1e-6;
+    if (seconds > 0 && t_s > seconds) break;
     PipelineInput<float> in;
-    in.time_us = r.time_us[k];
+    in.time_us = r.time_us[k] + shift_us;
+    if (t_s >= next_drop_s) {
+      drop_end_s = next_drop_s + drop_s;
+      next_drop_s += drop_gap(drop_rng) * drop_every_min * 60.0;
+      ++outages;
+    }
+    if (t_s < drop_end_s) {
+      in.imu_valid[kLeftFoot] = false;
+      ++dropped;
+    }
     bool ok = true;
     for (int f = 0; f < kFootCount; ++f) {
       if (!r.feet[f].present) continue;
       in.imu[f].time_us = in.time_us;
+      if (!in.imu_valid[f]) continue;  // zeros: no reading came
       in.imu[f].accel_b_mps2 = r.feet[f].accel_mps2[k].cast<float>();
       in.imu[f].gyro_b_radps = r.feet[f].gyro_radps[k].cast<float>();
       ok = ok && in.imu[f].accel_b_mps2.allFinite() && in.imu[f].gyro_b_radps.allFinite();
@@ -166,8 +212,10 @@ int main(int argc, char** argv) {
   }
   std::fprintf(stderr,
                "magstride-sil-pack: %u records at %.1f Hz, mode %s, fit delay %d, clip repair gyro %g rad/s, "
-               "accelerometer %g %g %g m/s^2 (0: off) (%zu NaN rows skipped)\n",
+               "accelerometer %g %g %g m/s^2 (0: off) (%zu NaN rows skipped); left IMU lost %zu times, "
+               "%zu records\n",
                h.records, double(h.rate_hz), mode.c_str(), delay, double(h.gyro_clip_radps),
-               double(h.accel_clip_mps2[0]), double(h.accel_clip_mps2[1]), double(h.accel_clip_mps2[2]), skipped);
+               double(h.accel_clip_mps2[0]), double(h.accel_clip_mps2[1]), double(h.accel_clip_mps2[2]), skipped,
+               outages, dropped);
   return 0;
 }

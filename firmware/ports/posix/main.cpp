@@ -2,14 +2,18 @@
 // in the loop). Samples come from a SIL stream (magstride-sil-pack makes one
 // from any recording), frames go to a candump-format log and/or a SocketCAN
 // interface. The same NavApp as the Cortex-M7 image; here cycle() and
-// background() simply alternate.
+// background() simply alternate, on a thread of their own whose stack is
+// painted beforehand, so that the summary can say how deep they went.
 #include <cerrno>
+#include <cinttypes>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <string>
 
 #include <net/if.h>
+#include <pthread.h>
+#include <time.h>
 #include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -30,13 +34,25 @@ const char* kUsage = R"(usage: magstride-fw-posix --input STREAM.bin [--output F
 Runs the firmware application on a SIL stream (see magstride-sil-pack) and
 writes its CAN frames as a candump log (can-utils `candump -l` format).
 
-  --input FILE      SIL stream
+  --input FILE      SIL stream ('-': standard input, e.g. a pipe from a
+                    program that joins streams, as tools/soak does)
   --output FILE     candump log (written atomically; '-' for stdout)
   --iface NAME      interface name written in the log (default can0)
   --socketcan NAME  also send every frame on this SocketCAN interface
   --node N          CAN node id, 0..63 (default 1): one per boot pair on a bus
   --hardware-id X   the board id the Identity frame reports (default 0x4D530000
                     + node: "MS" and the node, for the posix build)
+  --summary-json F  at the end, one JSON object (written atomically):
+                    samples, frames, fits_applied, missed_deadlines (cycles
+                    whose own wall-clock time, the stream's read excluded,
+                    exceeded the sample period; a shared machine's
+                    preemption counts), max_cycle_us, and the same by the
+                    thread's CPU time (missed_deadlines_cpu,
+                    max_cycle_cpu_us), max_fit_us,
+                    max_stack_bytes (the app loop's deepest stack below its
+                    thread's entry, x86-64, from a painted 1 MiB stack),
+                    fault_flags, and per foot the sample screen's counters,
+                    numeric_resets and non_finite_outputs
   --quiet           no summary on stderr
   -h, --help        this text
 )";
@@ -46,10 +62,27 @@ writes its CAN frames as a candump log (can-utils `candump -l` format).
   std::exit(code);
 }
 
+int64_t clock_ns(clockid_t id) {
+  struct timespec ts;
+  clock_gettime(id, &ts);
+  return int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+int64_t now_ns() { return clock_ns(CLOCK_MONOTONIC); }
+// The thread's own CPU time: the wall clock less the time others ran on its core.
+int64_t cpu_ns() { return clock_ns(CLOCK_THREAD_CPUTIME_ID); }
+
+// Keeps the time spent reading: on the boot the sample waits in the part's
+// registers, here it may wait on a pipe, which is no part of the cycle.
 class FileReader : public ByteReader {
  public:
   explicit FileReader(FILE* f) : f_(f) {}
-  size_t read(void* buf, size_t n) override { return std::fread(buf, 1, n, f_); }
+  size_t read(void* buf, size_t n) override {
+    const int64_t t0 = now_ns();
+    const size_t got = std::fread(buf, 1, n, f_);
+    read_ns_ += now_ns() - t0;
+    return got;
+  }
+  int64_t read_ns_ = 0;
 
  private:
   FILE* f_;
@@ -97,13 +130,99 @@ int open_socketcan(const std::string& name) {
   return fd;
 }
 
+struct LoopStats {
+  uint32_t missed_deadlines = 0, missed_deadlines_cpu = 0;
+  int64_t max_cycle_ns = 0, max_cycle_cpu_ns = 0, max_fit_ns = 0;
+  uintptr_t entry_sp = 0;
+};
+
+struct LoopArgs {
+  NavApp* app;
+  FileReader* reader;
+  int64_t period_ns;
+  LoopStats stats;
+};
+
+void* app_loop(void* p) {
+  LoopArgs& a = *static_cast<LoopArgs*>(p);
+  volatile unsigned char here = 0;
+  a.stats.entry_sp = reinterpret_cast<uintptr_t>(&here);
+  for (;;) {
+    const int64_t r0 = a.reader->read_ns_, t0 = now_ns(), c0 = cpu_ns();
+    const bool more = a.app->cycle();
+    const int64_t c1 = cpu_ns(), read = a.reader->read_ns_ - r0;
+    const int64_t dt = now_ns() - t0 - read;
+    if (!more) break;
+    if (dt > a.stats.max_cycle_ns) a.stats.max_cycle_ns = dt;
+    if (dt > a.period_ns) ++a.stats.missed_deadlines;
+    // The read's CPU time is small (a buffered copy); its wall time, waiting
+    // on a pipe, is not CPU at all, so the CPU figure keeps it.
+    const int64_t dc = c1 - c0;
+    if (dc > a.stats.max_cycle_cpu_ns) a.stats.max_cycle_cpu_ns = dc;
+    if (dc > a.period_ns) ++a.stats.missed_deadlines_cpu;
+    const int64_t f0 = now_ns();
+    a.app->background();
+    const int64_t df = now_ns() - f0;
+    if (df > a.stats.max_fit_ns) a.stats.max_fit_ns = df;
+  }
+  return nullptr;
+}
+
+constexpr size_t kLoopStackBytes = size_t(1) << 20;
+constexpr unsigned char kPaint = 0xA5;
+alignas(4096) unsigned char g_loop_stack[kLoopStackBytes];
+
+// The deepest the loop went below its entry: the lowest byte no longer
+// holding the paint (the stack grows down from the buffer's top, where
+// glibc keeps the thread's descriptor and TLS, above the entry).
+size_t stack_used_bytes(uintptr_t entry_sp) {
+  size_t k = 0;
+  while (k < kLoopStackBytes && g_loop_stack[k] == kPaint) ++k;
+  const uintptr_t lowest = reinterpret_cast<uintptr_t>(g_loop_stack) + k;
+  return entry_sp > lowest ? size_t(entry_sp - lowest) : 0;
+}
+
+bool write_summary(const std::string& path, NavApp& app, unsigned frames, const LoopStats& st, size_t stack_bytes) {
+  const std::string tmp = path + ".partial";
+  FILE* f = std::fopen(tmp.c_str(), "w");
+  if (!f) return false;
+  const auto& pl = app.pipeline();
+  std::fprintf(f,
+               "{\"samples\": %u, \"frames\": %u, \"fits_applied\": %u, \"late_fits\": %u, "
+               "\"missed_deadlines\": %u, \"max_cycle_us\": %.1f, \"missed_deadlines_cpu\": %u, "
+               "\"max_cycle_cpu_us\": %.1f, \"max_fit_us\": %.1f, \"max_stack_bytes\": %zu, "
+               "\"fault_flags\": %u, \"feet\": {",
+               app.samples(), frames, app.health().fits_applied, app.health().late_fits, st.missed_deadlines,
+               double(st.max_cycle_ns) * 1e-3, st.missed_deadlines_cpu, double(st.max_cycle_cpu_ns) * 1e-3,
+               double(st.max_fit_ns) * 1e-3, stack_bytes,
+               unsigned(app.health().fault_flags));
+  const char* names[kFootCount] = {"left", "right"};
+  for (int i = 0; i < kFootCount; ++i) {
+    const SampleScreenCounters& c = pl.screen(i).counters();
+    std::fprintf(f,
+                 "%s\"%s\": {\"screen\": {\"non_finite\": %u, \"beyond_full_scale\": %u, \"repeated_time\": %u, "
+                 "\"time_backwards\": %u, \"time_jumps\": %u, \"time_rebases\": %u, \"mag_rejected\": %u}, "
+                 "\"numeric_resets\": %u, \"non_finite_outputs\": %u, \"gaps\": %u}",
+                 i ? ", " : "", names[i], c.non_finite, c.beyond_full_scale, c.repeated_time, c.time_backwards,
+                 c.time_jumps, c.time_rebases, c.mag_rejected, pl.numeric_resets(i), pl.non_finite_outputs(i),
+                 pl.foot(i).counters().gaps);
+  }
+  std::fputs("}}\n", f);
+  const bool ok = std::fclose(f) == 0;
+  if (!ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 // Static: the pipeline is large, and the MCU keeps it in .bss the same way.
 alignas(NavApp) static unsigned char g_app_storage[sizeof(NavApp)];
 
 int main(int argc, char** argv) {
-  std::string input, output, iface = "can0", socketcan;
+  std::string input, output, iface = "can0", socketcan, summary_json;
   bool quiet = false;
   long node = 1;
   long long hardware_id = -1;
@@ -130,11 +249,12 @@ int main(int argc, char** argv) {
       char* end = nullptr;
       hardware_id = std::strtoll(v.c_str(), &end, 0);
       if (v.empty() || *end || hardware_id < 0 || hardware_id > 0xFFFFFFFFll) die("--hardware-id " + v + ": not a 32-bit id");
-    } else if (a == "--quiet") quiet = true;
+    } else if (a == "--summary-json") summary_json = next();
+    else if (a == "--quiet") quiet = true;
     else die("unknown option '" + a + "' (see --help)");
   }
   if (input.empty()) die("no --input; see --help");
-  FILE* in = std::fopen(input.c_str(), "rb");
+  FILE* in = input == "-" ? stdin : std::fopen(input.c_str(), "rb");
   if (!in) die(input + ": cannot open (" + std::strerror(errno) + ")", 1);
   uint8_t hb[SilHeader::kBytes];
   SilHeader h;
@@ -149,6 +269,7 @@ int main(int argc, char** argv) {
   LogSink sink(log, iface, can_fd);
   static SilSensorSource source(&reader, static_cast<uint32_t>(1e6f / h.rate_hz + 0.5f), &sink);
   PipelineConfig<float> cfg = sil_pipeline_config(h);
+  SensorIo::configure_screen(cfg);
   cfg.relpose.fit_in_step = false;  // background() runs it, as on the MCU
   AppOptions opt;
   opt.node = static_cast<uint8_t>(node);
@@ -156,8 +277,16 @@ int main(int argc, char** argv) {
   opt.sample_rate_hz = h.rate_hz;
   NavApp* app = new (g_app_storage) NavApp(cfg, opt, &source);
   app->set_fault(source.init());
-  while (app->cycle()) app->background();
-  std::fclose(in);
+  LoopArgs loop{app, &reader, int64_t(1e9 / double(h.rate_hz) + 0.5), LoopStats()};
+  std::memset(g_loop_stack, kPaint, sizeof g_loop_stack);
+  pthread_attr_t attr;
+  pthread_t thread;
+  if (pthread_attr_init(&attr) != 0 || pthread_attr_setstack(&attr, g_loop_stack, sizeof g_loop_stack) != 0 ||
+      pthread_create(&thread, &attr, app_loop, &loop) != 0 || pthread_join(thread, nullptr) != 0)
+    die("cannot run the app loop on its thread", 1);
+  pthread_attr_destroy(&attr);
+  const size_t stack_bytes = stack_used_bytes(loop.stats.entry_sp);
+  if (in != stdin) std::fclose(in);
   if (can_fd >= 0) ::close(can_fd);
   bool ok = !source.stream_error() && !sink.write_error_;
   if (log && log != stdout) {
@@ -165,15 +294,21 @@ int main(int argc, char** argv) {
     if (ok && std::rename(tmp.c_str(), output.c_str()) != 0) ok = false;
     if (!ok) std::remove(tmp.c_str());
   }
+  if (!summary_json.empty() && !write_summary(summary_json, *app, app->frames_sent(), loop.stats, stack_bytes)) {
+    std::fprintf(stderr, "magstride-fw-posix: %s: cannot write the summary\n", summary_json.c_str());
+    ok = false;
+  }
   if (!quiet) {
     const auto& L = app->pipeline().foot(kLeftFoot).state().pos_n_m;
     const auto& R = app->pipeline().foot(kRightFoot).state().pos_n_m;
     std::fprintf(stderr,
                  "magstride-fw-posix: %u samples, %u frames, fits applied %u of %u (searched %u), late %u; "
-                 "end left [%.4f %.4f %.4f] right [%.4f %.4f %.4f] m%s\n",
+                 "end left [%.4f %.4f %.4f] right [%.4f %.4f %.4f] m; cycle max %.0f us, missed %u, "
+                 "stack %zu bytes%s\n",
                  app->samples(), app->frames_sent(), app->health().fits_applied, app->pipeline().corrector().counters().fits,
                  app->pipeline().corrector().counters().searched, app->health().late_fits, double(L.x()),
                  double(L.y()), double(L.z()), double(R.x()), double(R.y()), double(R.z()),
+                 double(loop.stats.max_cycle_ns) * 1e-3, loop.stats.missed_deadlines, stack_bytes,
                  ok ? "" : " (INPUT OR OUTPUT ERROR)");
   }
   return ok ? 0 : 1;
