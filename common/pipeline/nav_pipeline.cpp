@@ -189,10 +189,34 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
     } else if (both && out.foot[i].event == StanceEvent::kStanceStart && have_stance_pos_[other]) {
       const T c = stance_c_[other], sn = stance_s_[other];
       const Vec3<T> d = feet_[i].state().pos_n_m - stance_pos_[other];
-      const uint32_t slot = stance_records_[i] % 3;
-      stance_offset_ring_[i][slot] = Vec3<T>(c * d.x() + sn * d.y(), -sn * d.x() + c * d.y(), d.z());
-      stance_dyaw_ring_[i][slot] = wrap_pi(yaw_of(feet_[i].state()) - stance_yaw_[other]);
-      ++stance_records_[i];
+      const bool corrected = config_.relpose.mode != CorrectionMode::kClassical && i == kLeftFoot;
+      if (corrected && corrector_.searching() && have_locked_offset_ &&
+          d.x() * d.x() + d.y() * d.y() > config_.relpose.max_feet_apart_m * config_.relpose.max_feet_apart_m) {
+        // Lost beyond the search's reach (RelPoseConfig::max_feet_apart_m):
+        // back where it stood relative to the other foot while locked.
+        NavState<T>& st = feet_[i].mutable_state();
+        const Vec3<T>& o = locked_offset_m_;
+        st.pos_n_m = stance_pos_[other] + Vec3<T>(c * o.x() - sn * o.y(), sn * o.x() + c * o.y(), o.z());
+        const T dyaw = wrap_pi(stance_yaw_[other] + locked_dyaw_rad_ - yaw_of(st));
+        st.q_nav_from_body = (quat_from_rotvec(Vec3<T>(T(0), T(0), dyaw)) * st.q_nav_from_body).normalized();
+        out.foot[i].state = feet_[i].state();
+        corrector_.note_restart();
+        ++feet_replaced_;
+      } else {
+        const uint32_t slot = stance_records_[i] % 3;
+        stance_offset_ring_[i][slot] = Vec3<T>(c * d.x() + sn * d.y(), -sn * d.x() + c * d.y(), d.z());
+        stance_dyaw_ring_[i][slot] = wrap_pi(yaw_of(feet_[i].state()) - stance_yaw_[other]);
+        ++stance_records_[i];
+        if (corrected && !corrector_.searching() && corrector_.merged() && stance_records_[i] >= 3) {
+          // Medians, as the outage restart takes them.
+          const Vec3<T>* r = stance_offset_ring_[i];
+          const T* dr = stance_dyaw_ring_[i];
+          locked_offset_m_ = Vec3<T>(median3(r[0].x(), r[1].x(), r[2].x()), median3(r[0].y(), r[1].y(), r[2].y()),
+                                     median3(r[0].z(), r[1].z(), r[2].z()));
+          locked_dyaw_rad_ = median3(dr[0], dr[1], dr[2]);
+          have_locked_offset_ = true;
+        }
+      }
     }
   }
   for (int i = 0; i < kFootCount; ++i) {

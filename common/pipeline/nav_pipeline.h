@@ -88,6 +88,9 @@ class NavPipeline {
   // state or covariance held a non-finite value.
   uint32_t numeric_resets(int i) const { return numeric_resets_[i]; }
   uint32_t non_finite_outputs(int i) const { return non_finite_states_[i]; }
+  // Times the magnet foot was put back beside the other, lost beyond the
+  // search's reach (RelPoseConfig::max_feet_apart_m).
+  uint32_t feet_replaced() const { return feet_replaced_; }
 
  private:
   // The guard's check (see numeric_resets); `non_finite` says why it failed.
@@ -113,6 +116,12 @@ class NavPipeline {
   int32_t mag_age_fifo_[FootNavigator<T>::kMaxDelay + 1] = {};
   int mag_head_ = 0;
   bool in_gap_[kFootCount] = {false, false};
+  // The magnet foot's stance-start offset from the other's last stance (its
+  // heading frame) and relative heading, medians of three, while locked.
+  Vec3<T> locked_offset_m_ = Vec3<T>::Zero();
+  T locked_dyaw_rad_ = T(0);
+  bool have_locked_offset_ = false;
+  uint32_t feet_replaced_ = 0;
   // A sample dropped for its time opened a possible gap (SampleScreen).
   bool time_gap_open_[kFootCount] = {false, false};
   Vec3<T> time_gap_other_start_m_[kFootCount] = {Vec3<T>::Zero(), Vec3<T>::Zero()};

@@ -68,6 +68,15 @@ struct RelPoseConfig {
   T max_correction_m = T(0.10);
   T max_correction_rad = T(0.15);
   T reacquire_correction_m = T(0.6);
+  // One person's feet: a stance start lies within a step of where the other
+  // foot last stood (a running step is ~1.5 m). Further, while the lock is
+  // lost, the magnet foot's pose is wrong beyond what the search reaches
+  // (+-0.8 m, +-0.12 rad): NavPipeline puts it back where it last stood
+  // relative to the other foot while the lock held, and the search goes on
+  // from there. Measured in a 36-minute soak (tools/soak --hours 0.6): an
+  // outage restart in a turn headed the foot 15 deg off, the feet were 2 m
+  // apart 6 s later and no fit landed for the rest of the shift.
+  T max_feet_apart_m = T(2.0);
   // After an IMU outage the magnet foot restarts where the other foot's
   // displacement puts it, which can be a stride off (the feet are at
   // different phases): the fit, started there, sees no magnet. Until a fit
@@ -149,6 +158,7 @@ struct RelPoseConfig {
     o.max_correction_m = U(max_correction_m);
     o.max_correction_rad = U(max_correction_rad);
     o.reacquire_correction_m = U(reacquire_correction_m);
+    o.max_feet_apart_m = U(max_feet_apart_m);
     o.search_step_m = U(search_step_m);
     o.search_steps = search_steps;
     o.search_cross_steps = search_cross_steps;

@@ -27,6 +27,7 @@ TEST(CastConfig, EveryCorrectionAndFitSettingArrivesInFloat) {
   r.max_correction_m = 0.051;
   r.max_correction_rad = 0.052;
   r.reacquire_correction_m = 0.053;
+  r.max_feet_apart_m = 2.71;
   r.search_step_m = 0.061;
   r.search_steps = 7;
   r.search_cross_steps = 8;
@@ -73,6 +74,7 @@ TEST(CastConfig, EveryCorrectionAndFitSettingArrivesInFloat) {
   EXPECT_FLOAT_EQ(c.max_correction_m, 0.051f);
   EXPECT_FLOAT_EQ(c.max_correction_rad, 0.052f);
   EXPECT_FLOAT_EQ(c.reacquire_correction_m, 0.053f);
+  EXPECT_FLOAT_EQ(c.max_feet_apart_m, 2.71f);
   EXPECT_FLOAT_EQ(c.search_step_m, 0.061f);
   EXPECT_EQ(c.search_steps, 7);
   EXPECT_EQ(c.search_cross_steps, 8);

@@ -207,7 +207,15 @@ bool write_summary(const std::string& path, NavApp& app, unsigned frames, const 
                  c.time_jumps, c.time_rebases, c.mag_rejected, pl.numeric_resets(i), pl.non_finite_outputs(i),
                  pl.foot(i).counters().gaps);
   }
-  std::fputs("}}\n", f);
+  const RelPoseCounters& fc = pl.corrector().counters();
+  std::fprintf(f,
+               "}, \"fits\": {\"ran\": %u, \"applied\": %u, \"rejected_by_fit\": %u, \"rejected_by_gate\": %u, "
+               "\"rejected_by_size\": %u, \"late\": %u, \"busy\": %u, \"searched\": %u, \"feet_replaced\": %u, "
+               "\"status\": [%u, %u, %u, %u, %u]}",
+               fc.fits, fc.applied, fc.rejected_fit, fc.rejected_gate, fc.rejected_size, fc.late, fc.busy, fc.searched,
+               pl.feet_replaced(),
+               fc.by_status[0], fc.by_status[1], fc.by_status[2], fc.by_status[3], fc.by_status[4]);
+  std::fputs("}\n", f);
   const bool ok = std::fclose(f) == 0;
   if (!ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
     std::remove(tmp.c_str());
