@@ -68,11 +68,13 @@ set_tests_properties(accuracy_tool_json_interface PROPERTIES TIMEOUT 600)
 # A long shift, short: tools/soak --hours 0.05, three simulated
 # minutes with two remote-IMU outages through one posix firmware process: no
 # non-finite value, no numeric reset, no heap function in the Cortex-M7 image,
-# every sample processed. ~10 s; it builds the release tools and the M7 image.
+# every sample processed (~10 s; it builds the release tools and the M7
+# image); then seed 1's first 36 minutes, which once lost the magnet lock for
+# good (~40 s).
 add_test(NAME soak_short
   COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_soak.py"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-set_tests_properties(soak_short PROPERTIES TIMEOUT 300 RESOURCE_LOCK "cortex_m7_tree;release_tree")
+set_tests_properties(soak_short PROPERTIES TIMEOUT 900 RESOURCE_LOCK "cortex_m7_tree;release_tree")
 
 # The simulator-honesty report runs and keeps its JSON form (real-recordings
 # issue). With the plain ZUPT on both sides (--set rocker=0) and with the

@@ -1,9 +1,13 @@
 #!/usr/bin/env python3
-"""The short soak (tools/soak, issue #22): three simulated minutes of a shift
-with two remote-IMU outages through one posix firmware process. Nothing
-non-finite reaches or leaves the filter, the numeric guard never resets a
-foot, the Cortex-M7 image links no heap function, every sample is processed
-and the frames run to the end; the JSON keeps its keys."""
+"""The short soak (tools/soak): three simulated minutes of a shift with two
+remote-IMU outages through one posix firmware process. Nothing non-finite
+reaches or leaves the filter, the numeric guard never resets a foot, the
+Cortex-M7 image links no heap function, every sample is processed and the
+frames run to the end; the JSON keeps its keys. Then the 36 minutes of seed 1
+that lost the magnet lock for good after an outage restart in a turn (34
+minutes in: 186 segments searched, 6.1 m off at the end; with
+max_feet_apart_m 21 and 1.9 m)."""
+import tempfile
 import json
 import os
 import subprocess
@@ -45,6 +49,17 @@ def main():
     check(out["per_hour"] and out["per_hour"][-1]["horizontal_error_m"] is not None
           and out["horizontal_end_error_m"] < 0.1 * out["distance_m"],
           f"the body stays on the walk (end error {out['horizontal_end_error_m']} m of {out['distance_m']} m)")
+    with tempfile.TemporaryDirectory() as keep:
+        r = subprocess.run([os.path.join(ROOT, "tools", "soak"), "--hours", "0.6", "--no-build", "--json", "--keep", keep],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=600)
+        check(r.returncode == 0, "soak --hours 0.6 exits 0" + ("" if r.returncode == 0 else ":\n" + r.stderr[-3000:]))
+        if r.returncode == 0:
+            out = json.loads(r.stdout)
+            with open(os.path.join(keep, "fw-summary.json")) as f:
+                fits = json.load(f)["fits"]
+            check(fits["searched"] < 60, f"the lock comes back after each outage ({fits['searched']} segments searched)")
+            check(fits["applied"] > 0.95 * fits["ran"], f"fits applied {fits['applied']} of {fits['ran']}")
+            check(out["horizontal_end_error_m"] < 4.0, f"end error {out['horizontal_end_error_m']} m after 36 min")
     print(f"soak_short: {'FAILED' if failures else 'all'} checks: {failures} failed", flush=True)
     return 1 if failures else 0
 
