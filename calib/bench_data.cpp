@@ -11,7 +11,10 @@
 namespace magstride::calib {
 
 Eigen::Matrix3d rig_rotation(const BenchPoint& p) {
-  const double a = p.rotvec_rad.norm();
+  double a = p.rotvec_rad.norm();
+  // From ~1e154 rad the squares overflow and the angle came out infinite, the
+  // matrix NaN (a fuzzer's find); the scaled norm is the same angle.
+  if (!std::isfinite(a)) a = p.rotvec_rad.stableNorm();
   if (a < 1e-15) return Eigen::Matrix3d::Identity();
   return Eigen::AngleAxisd(a, p.rotvec_rad / a).toRotationMatrix();
 }

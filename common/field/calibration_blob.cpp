@@ -21,7 +21,11 @@ using le::put_u32;
 bool grid_dims_ok(int n_r, int n_theta, int n_phi) {
   if (n_r == 0 && n_theta == 0 && n_phi == 0) return true;
   if (n_r < 2 || n_theta < 2 || n_phi < 3) return false;
-  return n_r * n_theta * n_phi <= FieldCalibration::kMaxGridNodes;
+  // Each within the limit first, then the product in 64 bits: three u16
+  // dimensions overflow an int (253 x 4096 x 65280, a fuzzer's find).
+  constexpr int64_t kMax = FieldCalibration::kMaxGridNodes;
+  if (n_r > kMax || n_theta > kMax || n_phi > kMax) return false;
+  return int64_t{n_r} * n_theta * n_phi <= kMax;
 }
 
 bool radii_ok(float r_min, float r_max) {

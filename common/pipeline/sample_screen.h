@@ -8,7 +8,8 @@
 //   an axis beyond the full scale              dropped  (kBeyondFullScale)
 //   time equal to the last accepted sample's   dropped  (kRepeatedTime)
 //   time before it                             dropped  (kTimeBackwards)
-//   time more than max_step_us after it        dropped  (kTimeJump)
+//   time more than max_step_us after it,
+//   or beyond +-2^62 us                        dropped  (kTimeJump)
 //   time up to max_step_us after the last
 //   sample dropped for a time more than
 //   max_step_us off (not the last accepted)    accepted, and the foot

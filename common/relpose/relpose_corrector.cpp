@@ -242,8 +242,12 @@ bool RelPoseCorrector<T>::step(FootNavigator<T>& left, FootNavigator<T>& right,
     other_foot_ = -1;
   }
   T f = T(0);
-  const int64_t dt_us = oR.time_us - prev_time_us_;
-  if (have_prev_ && mag_age_us > 0 && dt_us > 0) {
+  // In unsigned arithmetic, exact when later: the screen lets a foot restart
+  // across a gap from any stamp (one near INT64_MIN, corrupt, then the
+  // stream's), and the int64 difference overflowed (the SIL fuzzer's find).
+  const bool later = oR.time_us > prev_time_us_;
+  const uint64_t dt_us = static_cast<uint64_t>(oR.time_us) - static_cast<uint64_t>(prev_time_us_);
+  if (have_prev_ && mag_age_us > 0 && later) {
     f = T(mag_age_us) / T(dt_us);
     if (f > T(1)) f = T(1);
   }

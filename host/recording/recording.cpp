@@ -129,8 +129,17 @@ void CsvWriter::row(const double* v) {
     if (std::isnan(v[i])) {
       line_ += "nan";
     } else {
-      std::snprintf(buf, sizeof buf, "%.*f", decimals_[i], v[i]);
-      line_ += buf;
+      const int n = std::snprintf(buf, sizeof buf, "%.*f", decimals_[i], v[i]);
+      if (n >= int(sizeof buf)) {
+        // Fixed notation has every digit: from ~1e56 the text outgrows buf,
+        // and a cut one is another number (a fuzzer's find).
+        std::string whole(size_t(n) + 1, '\0');
+        std::snprintf(&whole[0], whole.size(), "%.*f", decimals_[i], v[i]);
+        whole.resize(size_t(n));
+        line_ += whole;
+      } else {
+        line_ += buf;
+      }
     }
   }
   line_ += '\n';

@@ -66,5 +66,10 @@ enum Op : uint8_t { kOpFrame = 0, kOpRawFrame = 1, kOpStale = 2, kOpJump = 3, kO
 // the receiver sees stay in the range a log or a clock gives it.
 constexpr uint64_t kMaxStartUs = 1000000000000000000ull;
 
+// The recording target's input: the CSV, then optionally a NUL byte and the
+// JSON sidecar (no NUL: no sidecar file). A NUL in a CSV is the bench target's
+// to try, which reads its input whole.
+constexpr char kSidecarSeparator = '\0';
+
 }  // namespace fuzz
 }  // namespace magstride

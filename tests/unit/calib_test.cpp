@@ -270,5 +270,18 @@ TEST(BenchCsv, BadInputNamesTheLine) {
   EXPECT_EQ(s.points.size(), 30u);
 }
 
+// A rotation vector the reader accepts (finite) is a rotation, however
+// large: 1e160 rad squared overflowed to an infinite angle and a NaN matrix
+// (the bench fuzzer's regress-huge-rotation).
+TEST(BenchCsv, RigRotationOfAHugeRotationVectorIsARotation) {
+  BenchPoint p;
+  p.rotvec_rad = Eigen::Vector3d(0, 1e160, 0);
+  const Eigen::Matrix3d R = rig_rotation(p);
+  ASSERT_TRUE(R.allFinite());
+  EXPECT_TRUE((R * R.transpose()).isIdentity(1e-12));
+  EXPECT_NEAR(R.determinant(), 1.0, 1e-12);
+  EXPECT_NEAR((R * Eigen::Vector3d::UnitY() - Eigen::Vector3d::UnitY()).norm(), 0.0, 1e-12);  // about y
+}
+
 }  // namespace
 }  // namespace magstride::calib

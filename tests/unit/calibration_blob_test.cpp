@@ -147,6 +147,12 @@ TEST(CalibrationBlob, WellFormedCrcButBadContentIsRejected) {
   bad = blob;
   bad[22] = 2;  // n_phi 2
   EXPECT_EQ(decode_calibration(reseal(bad).data(), bad.size(), *out), BlobStatus::kBadGrid);
+  // Dimensions whose product overflows an int (253 x 4096 x 65280: the
+  // fuzzer's regress-grid-product-overflow): refused, not undefined.
+  bad = blob;
+  const uint8_t dims_le[6] = {0xFD, 0x00, 0x00, 0x10, 0x00, 0xFF};
+  std::memcpy(bad.data() + 18, dims_le, 6);
+  EXPECT_EQ(decode_calibration(reseal(bad).data(), bad.size(), *out), BlobStatus::kBadGrid);
   bad = blob;
   bad[17 + 0] = 0;
   bad[16] = 2;  // counts disagree with the payload

@@ -76,6 +76,23 @@ TEST(Csv, WriterIsAtomic) {
   EXPECT_EQ(all, "t_s,x\n0.500,nan\n");
 }
 
+// Fixed notation writes every digit: 1e77 is 78 of them, which a 64-byte
+// buffer cut to another number (the bench fuzzer's regress-long-number).
+TEST(Csv, WriterKeepsLongNumbersWhole) {
+  const std::string p = ::testing::TempDir() + "/long.csv";
+  std::string err;
+  CsvWriter w;
+  ASSERT_TRUE(w.open(p, {"a", "b"}, {6, 0}, err));
+  const double row[2] = {1e77, -3e300};
+  w.row(row);
+  ASSERT_TRUE(w.close(err)) << err;
+  CsvTable t;
+  ASSERT_TRUE(read_csv(p, t, err)) << err;
+  ASSERT_EQ(t.rows, 1u);
+  EXPECT_EQ(t.at(0, 0), 1e77);
+  EXPECT_EQ(t.at(0, 1), -3e300);
+}
+
 TEST(Recording, SingleFootGoesToTheRightBootAndTwoFootPrefixesAreRead) {
   Recording r;
   std::string err;

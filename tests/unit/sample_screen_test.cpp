@@ -94,12 +94,21 @@ TEST(SampleScreen, AGapOrAClockResetRestartsAfterOneDroppedSample) {
   }
 }
 
-TEST(SampleScreen, StampsAtTheEndsOfInt64DoNotOverflow) {
+TEST(SampleScreen, StampsNearTheEndsOfInt64AreNeverAccepted) {
+  // Beyond +-2^62 us: refused, and never a new time base, so that no two
+  // accepted stamps differ by more than int64_t holds.
   SampleScreen<float> s;
-  EXPECT_EQ(s.apply(sample(INT64_MIN + 5)), V::kAccepted);
+  EXPECT_EQ(s.apply(sample(INT64_MIN + 5)), V::kTimeJump);
+  EXPECT_EQ(s.apply(sample(INT64_MIN + 5 + kP)), V::kTimeJump);
+  EXPECT_EQ(s.apply(sample(1000)), V::kAccepted);
   EXPECT_EQ(s.apply(sample(INT64_MAX)), V::kTimeJump);
-  EXPECT_EQ(s.apply(sample(INT64_MIN)), V::kTimeBackwards);
-  EXPECT_EQ(s.apply(sample(INT64_MIN + 5 + kP)), V::kAccepted);
+  EXPECT_EQ(s.apply(sample(INT64_MAX - 3)), V::kTimeJump);
+  EXPECT_EQ(s.apply(sample(INT64_MIN)), V::kTimeJump);
+  EXPECT_EQ(s.apply(sample(1000 + kP)), V::kAccepted);
+  EXPECT_EQ(s.counters().time_rebases, 0u);
+  // Just inside: a clock reset far back is still one.
+  EXPECT_EQ(s.apply(sample(-(int64_t(1) << 62))), V::kTimeBackwards);
+  EXPECT_EQ(s.apply(sample(-(int64_t(1) << 62) + kP)), V::kAcceptedAfterGap);
 }
 
 TEST(SampleScreen, AnAnnouncedOutageIsNotABadSample) {
