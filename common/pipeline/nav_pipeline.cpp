@@ -93,6 +93,38 @@ void NavPipeline<T>::guard(int i, PipelineOutput<T>& out) {
 }
 
 template <typename T>
+void NavPipeline<T>::stance_record(int i, Vec3<T>& offset_m, T& dyaw_rad) const {
+  // Median of the last three stance starts per component: one stance's
+  // heading can be off by a correction or a scuff (measured: 0.10 rad
+  // against 0.00-0.06 around it, which a single record turned into a
+  // lost restart). Fewer than three: the newest.
+  const Vec3<T>* r = stance_offset_ring_[i];
+  const T* dr = stance_dyaw_ring_[i];
+  if (stance_records_[i] >= 3) {
+    offset_m = Vec3<T>(median3(r[0].x(), r[1].x(), r[2].x()), median3(r[0].y(), r[1].y(), r[2].y()),
+                       median3(r[0].z(), r[1].z(), r[2].z()));
+    dyaw_rad = median3(dr[0], dr[1], dr[2]);
+  } else {
+    const uint32_t newest = stance_records_[i] - 1;
+    offset_m = r[newest];
+    dyaw_rad = dr[newest];
+  }
+}
+
+template <typename T>
+void NavPipeline<T>::place_beside_other(int i, const Vec3<T>& offset_m, T rel_dyaw_rad) {
+  // Relative to the other foot where it last stood (a swinging foot is up to
+  // 0.2 m higher and yaws), in its heading then.
+  const int other = 1 - i;
+  const T c = stance_c_[other], sn = stance_s_[other];
+  const Vec3<T>& o = offset_m;
+  NavState<T>& st = feet_[i].mutable_state();
+  st.pos_n_m = stance_pos_[other] + Vec3<T>(c * o.x() - sn * o.y(), sn * o.x() + c * o.y(), o.z());
+  const T dyaw = wrap_pi(stance_yaw_[other] + rel_dyaw_rad - yaw_of(st));
+  st.q_nav_from_body = (quat_from_rotvec(Vec3<T>(T(0), T(0), dyaw)) * st.q_nav_from_body).normalized();
+}
+
+template <typename T>
 void NavPipeline<T>::restart_across_gap(int i, bool other_ok, const Vec3<T>& other_start_m) {
   const int other = 1 - i;
   T dyaw = T(0);
@@ -160,30 +192,10 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
     const bool both = config_.foot_present[other] && out.foot[i].valid && out.foot[other].valid &&
                       out.foot[i].aligned && out.foot[other].aligned && !in_gap_[other] && !in_gap_[i];
     if (both && out.foot[i].restarted && stance_records_[i] > 0) {
-      // Median of the last three stance starts per component: one stance's
-      // heading can be off by a correction or a scuff (measured: 0.10 rad
-      // against 0.00-0.06 around it, which a single record turned into a
-      // lost restart). Fewer than three: the newest.
-      const Vec3<T>* r = stance_offset_ring_[i];
-      const T* dr = stance_dyaw_ring_[i];
       Vec3<T> o;
       T rec_dyaw;
-      if (stance_records_[i] >= 3) {
-        o = Vec3<T>(median3(r[0].x(), r[1].x(), r[2].x()), median3(r[0].y(), r[1].y(), r[2].y()),
-                    median3(r[0].z(), r[1].z(), r[2].z()));
-        rec_dyaw = median3(dr[0], dr[1], dr[2]);
-      } else {
-        const uint32_t newest = stance_records_[i] - 1;
-        o = r[newest];
-        rec_dyaw = dr[newest];
-      }
-      // Relative to the other foot where it last stood (a swinging foot is
-      // up to 0.2 m higher and yaws), in its heading then.
-      const T c = stance_c_[other], sn = stance_s_[other];
-      NavState<T>& st = feet_[i].mutable_state();
-      st.pos_n_m = stance_pos_[other] + Vec3<T>(c * o.x() - sn * o.y(), sn * o.x() + c * o.y(), o.z());
-      const T dyaw = wrap_pi(stance_yaw_[other] + rec_dyaw - yaw_of(st));
-      st.q_nav_from_body = (quat_from_rotvec(Vec3<T>(T(0), T(0), dyaw)) * st.q_nav_from_body).normalized();
+      stance_record(i, o, rec_dyaw);
+      place_beside_other(i, o, rec_dyaw);
       out.foot[i].state = feet_[i].state();
       corrector_.note_restart();
     } else if (both && out.foot[i].event == StanceEvent::kStanceStart && have_stance_pos_[other]) {
@@ -194,11 +206,7 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
           d.x() * d.x() + d.y() * d.y() > config_.relpose.max_feet_apart_m * config_.relpose.max_feet_apart_m) {
         // Lost beyond the search's reach (RelPoseConfig::max_feet_apart_m):
         // back where it stood relative to the other foot while locked.
-        NavState<T>& st = feet_[i].mutable_state();
-        const Vec3<T>& o = locked_offset_m_;
-        st.pos_n_m = stance_pos_[other] + Vec3<T>(c * o.x() - sn * o.y(), sn * o.x() + c * o.y(), o.z());
-        const T dyaw = wrap_pi(stance_yaw_[other] + locked_dyaw_rad_ - yaw_of(st));
-        st.q_nav_from_body = (quat_from_rotvec(Vec3<T>(T(0), T(0), dyaw)) * st.q_nav_from_body).normalized();
+        place_beside_other(i, locked_offset_m_, locked_dyaw_rad_);
         out.foot[i].state = feet_[i].state();
         corrector_.note_restart();
         ++feet_replaced_;
@@ -208,12 +216,7 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
         stance_dyaw_ring_[i][slot] = wrap_pi(yaw_of(feet_[i].state()) - stance_yaw_[other]);
         ++stance_records_[i];
         if (corrected && !corrector_.searching() && corrector_.merged() && stance_records_[i] >= 3) {
-          // Medians, as the outage restart takes them.
-          const Vec3<T>* r = stance_offset_ring_[i];
-          const T* dr = stance_dyaw_ring_[i];
-          locked_offset_m_ = Vec3<T>(median3(r[0].x(), r[1].x(), r[2].x()), median3(r[0].y(), r[1].y(), r[2].y()),
-                                     median3(r[0].z(), r[1].z(), r[2].z()));
-          locked_dyaw_rad_ = median3(dr[0], dr[1], dr[2]);
+          stance_record(i, locked_offset_m_, locked_dyaw_rad_);  // medians, as the outage restart takes them
           have_locked_offset_ = true;
         }
       }

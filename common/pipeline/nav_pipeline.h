@@ -100,6 +100,12 @@ class NavPipeline {
   // other_start_m (when other_ok) and turned to the heading their last
   // common stance implies.
   void restart_across_gap(int i, bool other_ok, const Vec3<T>& other_start_m);
+  // Foot i's stance-start offset from the other's last stance (its heading
+  // frame) and relative heading: medians of the last three records.
+  void stance_record(int i, Vec3<T>& offset_m, T& dyaw_rad) const;
+  // Puts foot i at that offset and relative heading from where the other
+  // foot last stood.
+  void place_beside_other(int i, const Vec3<T>& offset_m, T rel_dyaw_rad);
 
   PipelineConfig<T> config_;
   FootNavigator<T> feet_[kFootCount];

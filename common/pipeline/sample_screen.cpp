@@ -29,6 +29,13 @@ template <typename T>
 bool finite(const Vec3<T>& v) {
   return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
 }
+// Stamps beyond +-2^62 us (146,000 years) are corrupt, and refusing them
+// keeps every later difference of two accepted stamps inside int64_t (the
+// navigation subtracts them in many places).
+bool corrupt_stamp(int64_t t_us) {
+  constexpr int64_t kMaxStamp = int64_t(1) << 62;
+  return t_us > kMaxStamp || t_us < -kMaxStamp;
+}
 // A corrupt stamp near INT64_MIN/MAX must not overflow the difference.
 int64_t step(int64_t from, int64_t to) {
   if (from < 0 && to > INT64_MAX + from) return INT64_MAX;
@@ -42,11 +49,7 @@ SampleVerdict SampleScreen<T>::classify(const ImuSample<T>& s) const {
   if (!finite(s.accel_b_mps2) || !finite(s.gyro_b_radps)) return SampleVerdict::kNonFinite;
   if (!within(s.accel_b_mps2, config_.accel_full_scale_mps2) || !within(s.gyro_b_radps, config_.gyro_full_scale_radps))
     return SampleVerdict::kBeyondFullScale;
-  // Stamps beyond +-2^62 us (146,000 years) are corrupt, and refusing them
-  // keeps every later difference of two accepted stamps inside int64_t
-  // (the navigation subtracts them in many places).
-  constexpr int64_t kMaxStamp = int64_t(1) << 62;
-  if (s.time_us > kMaxStamp || s.time_us < -kMaxStamp) return SampleVerdict::kTimeJump;
+  if (corrupt_stamp(s.time_us)) return SampleVerdict::kTimeJump;
   if (!have_last_) return SampleVerdict::kAccepted;
   const int64_t dt = step(last_us_, s.time_us);
   if (dt > 0 && dt <= config_.max_step_us) return SampleVerdict::kAccepted;
@@ -82,7 +85,7 @@ SampleVerdict SampleScreen<T>::apply(const ImuSample<T>& s) {
       // Only a stamp further off than max_step_us can start a new time
       // base: a row or two stamped a few ms early are reordered rows, and
       // the rows after them continue from the last good one.
-      if (s.time_us > (int64_t(1) << 62) || s.time_us < -(int64_t(1) << 62)) break;  // never a new time base
+      if (corrupt_stamp(s.time_us)) break;  // never a new time base
       if (v == SampleVerdict::kTimeJump || step(last_us_, s.time_us) < -config_.max_step_us) {
         have_dropped_time_ = true;
         dropped_time_us_ = s.time_us;
