@@ -124,6 +124,95 @@ FootOutput<T> FootNavigator<T>::step_impl(const ImuSample<T>& sample, int still_
 }
 
 template <typename T>
+bool FootNavigator<T>::aligning(const ImuSample<T>& sample, FootOutput<T>& out) {
+  if (out.still) {
+    if (align_count_ == 0) {
+      align_start_us_ = sample.time_us;
+      align_gyro_ref_ = sample.gyro_b_radps;
+    }
+    align_accel_sum_ += sample.accel_b_mps2;
+    align_gyro_sum_ += sample.gyro_b_radps;
+    const Vec3<T> dev = sample.gyro_b_radps - align_gyro_ref_;
+    align_gyro_dev2_sum_ += dev.cwiseProduct(dev);
+    ++align_count_;
+    if (sample.time_us - align_start_us_ >= config_.align_us) align(sample);
+    prev_ = sample;
+    out.state = state_;
+    out.aligned = aligned_;
+    return true;
+  }
+  if (align_count_ > 0 && prev_.time_us - align_start_us_ >= config_.align_min_us) {
+    // Motion after a short still period: align at its last still sample and
+    // navigate this sample from there.
+    align(prev_);
+    return false;
+  }
+  align_accel_sum_.setZero();
+  align_gyro_sum_.setZero();
+  align_gyro_dev2_sum_.setZero();
+  align_count_ = 0;
+  prev_ = sample;
+  out.state = state_;
+  return true;
+}
+
+template <typename T>
+void FootNavigator<T>::restart_after_gap(const ImuSample<T>& sample, FootOutput<T>& out) {
+  gap_pending_ = false;
+  out.restarted = true;
+  ++counters_.gaps;
+  state_.pos_n_m += gap_shift_m_;
+  state_.vel_n_mps.setZero();
+  // Levelled afresh from this standing sample (the state is the one the
+  // gap froze, often mid-swing, pitched by tens of degrees), the heading
+  // kept: the sensor x axis's horizontal direction then, turned by dyaw.
+  const Quat<T> level = level_attitude(sample.accel_b_mps2 - state_.accel_bias_b_mps2);
+  const Mat3<T> Cl = level.toRotationMatrix();
+  const Mat3<T> C = state_.q_nav_from_body.toRotationMatrix();
+  const auto horiz = [](const Mat3<T>& M, int a) { return std::sqrt(M(0, a) * M(0, a) + M(1, a) * M(1, a)); };
+  int a = horiz(Cl, 0) > T(0.2) ? 0 : 1;
+  if (!(horiz(C, a) > T(0.2))) a = 1 - a;
+  const T lh = horiz(Cl, a), h = horiz(C, a);
+  const Quat<T> heading = lh > T(0) && h > T(0)
+      ? yaw_quat_between<T>(Cl(0, a) / lh, Cl(1, a) / lh, C(0, a) / h, C(1, a) / h)
+      : Quat<T>::Identity();
+  const Quat<T> turn = quat_from_rotvec(Vec3<T>(T(0), T(0), gap_dyaw_rad_));
+  state_.q_nav_from_body = (turn * heading * level).normalized();
+  using F = ErrorStateFilter<T>;
+  auto& P = filter_.covariance();
+  // Half a stride of position, walking speed, a few degrees of heading.
+  const T sp = T(0.4), sv = T(1.5), sy = T(0.05);
+  for (int i = 0; i < 3; ++i) {
+    P(F::kPos + i, F::kPos + i) += sp * sp;
+    P(F::kVel + i, F::kVel + i) += sv * sv;
+  }
+  P(F::kAtt + 2, F::kAtt + 2) += sy * sy;
+  // The levelling used one sample of a foot just come to rest: a few
+  // degrees, for the stance's ZUPTs to refine.
+  const T st = T(0.05);
+  P(F::kAtt + 0, F::kAtt + 0) += st * st;
+  P(F::kAtt + 1, F::kAtt + 1) += st * st;
+}
+
+template <typename T>
+void FootNavigator<T>::update_in_stance(const ImuSample<T>& sample) {
+  const bool rocker = !config_.forefoot_lever_b_m.isZero();
+  const Vec3<T> w_b = rocker ? strapdown_.body_rate(state_, sample.gyro_b_radps) : Vec3<T>::Zero();
+  const T flat = config_.rocker_flat_rate_radps;
+  stance_flat_ = rocker && (stance_flat_ || w_b.squaredNorm() < flat * flat);
+  if (stance_flat_) {
+    filter_.update_velocity(state_, state_.q_nav_from_body * config_.forefoot_lever_b_m.cross(w_b));
+  } else {
+    filter_.update_zero_velocity(state_);
+  }
+  ++counters_.zupts;
+  // After the velocity update: the rate with the gyro bias it left.
+  if (config_.zero_rate_update) {
+    filter_.update_zero_rate(state_, strapdown_.body_rate(state_, sample.gyro_b_radps));
+  }
+}
+
+template <typename T>
 FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) {
   FootOutput<T> out;
   out.time_us = sample.time_us;
@@ -131,86 +220,16 @@ FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) 
   out.still = still;
   out.event = segmenter_.update(out.still, sample.time_us);
   out.in_stance = segmenter_.in_stance();
-
-  if (!aligned_) {
-    if (out.still) {
-      if (align_count_ == 0) {
-        align_start_us_ = sample.time_us;
-        align_gyro_ref_ = sample.gyro_b_radps;
-      }
-      align_accel_sum_ += sample.accel_b_mps2;
-      align_gyro_sum_ += sample.gyro_b_radps;
-      const Vec3<T> dev = sample.gyro_b_radps - align_gyro_ref_;
-      align_gyro_dev2_sum_ += dev.cwiseProduct(dev);
-      ++align_count_;
-      if (sample.time_us - align_start_us_ >= config_.align_us) align(sample);
-      prev_ = sample;
-      out.state = state_;
-      out.aligned = aligned_;
-      return out;
-    }
-    if (align_count_ > 0 && prev_.time_us - align_start_us_ >= config_.align_min_us) {
-      // Motion after a short still period: align at its last still sample and
-      // navigate this sample from there.
-      align(prev_);
-    } else {
-      align_accel_sum_.setZero();
-      align_gyro_sum_.setZero();
-      align_gyro_dev2_sum_.setZero();
-      align_count_ = 0;
-      prev_ = sample;
-      out.state = state_;
-      return out;
-    }
-  }
-
+  if (!aligned_ && aligning(sample, out)) return out;
   if (gap_pending_ && sample.time_us > gap_after_us_) {
-    if (!out.in_stance) {
-      // Back from the gap but moving (a still flag alone can be a mid-swing
-      // dip): nothing to start from until it stands. The frozen state is no
-      // estimate of where the foot is: the output is not valid.
-      prev_ = sample;
+    // Back from the gap but moving (a still flag alone can be a mid-swing
+    // dip): nothing to start from until it stands. The frozen state is no
+    // estimate of where the foot is: the output is not valid.
+    if (out.in_stance) {
+      restart_after_gap(sample, out);
+    } else {
       out.valid = false;
-      out.state = state_;
-      out.aligned = true;
-      return out;
     }
-    gap_pending_ = false;
-    out.restarted = true;
-    ++counters_.gaps;
-    state_.pos_n_m += gap_shift_m_;
-    state_.vel_n_mps.setZero();
-    // Levelled afresh from this standing sample (the state is the one the
-    // gap froze, often mid-swing, pitched by tens of degrees), the heading
-    // kept: the sensor x axis's horizontal direction then, turned by dyaw.
-    {
-      const Quat<T> level = level_attitude(sample.accel_b_mps2 - state_.accel_bias_b_mps2);
-      const Mat3<T> Cl = level.toRotationMatrix();
-      const Mat3<T> C = state_.q_nav_from_body.toRotationMatrix();
-      const auto horiz = [](const Mat3<T>& M, int a) { return std::sqrt(M(0, a) * M(0, a) + M(1, a) * M(1, a)); };
-      int a = horiz(Cl, 0) > T(0.2) ? 0 : 1;
-      if (!(horiz(C, a) > T(0.2))) a = 1 - a;
-      const T lh = horiz(Cl, a), h = horiz(C, a);
-      const Quat<T> heading = lh > T(0) && h > T(0)
-          ? yaw_quat_between<T>(Cl(0, a) / lh, Cl(1, a) / lh, C(0, a) / h, C(1, a) / h)
-          : Quat<T>::Identity();
-      const Quat<T> turn = quat_from_rotvec(Vec3<T>(T(0), T(0), gap_dyaw_rad_));
-      state_.q_nav_from_body = (turn * heading * level).normalized();
-    }
-    using F = ErrorStateFilter<T>;
-    auto& P = filter_.covariance();
-    // Half a stride of position, walking speed, a few degrees of heading.
-    const T sp = T(0.4), sv = T(1.5), sy = T(0.05);
-    for (int i = 0; i < 3; ++i) {
-      P(F::kPos + i, F::kPos + i) += sp * sp;
-      P(F::kVel + i, F::kVel + i) += sv * sv;
-    }
-    P(F::kAtt + 2, F::kAtt + 2) += sy * sy;
-    // The levelling used one sample of a foot just come to rest: a few
-    // degrees, for the stance's ZUPTs to refine.
-    const T st = T(0.05);
-    P(F::kAtt + 0, F::kAtt + 0) += st * st;
-    P(F::kAtt + 1, F::kAtt + 1) += st * st;
     prev_ = sample;
     out.state = state_;
     out.aligned = true;
@@ -219,22 +238,7 @@ FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) 
   const T dt_s = T(sample.time_us - prev_.time_us) * T(1e-6);
   const Vec3<T> f_n = strapdown_.propagate(state_, prev_, sample, dt_s);
   filter_.predict(f_n, state_.q_nav_from_body, dt_s);
-  if (out.in_stance) {
-    const bool rocker = !config_.forefoot_lever_b_m.isZero();
-    const Vec3<T> w_b = rocker ? strapdown_.body_rate(state_, sample.gyro_b_radps) : Vec3<T>::Zero();
-    const T flat = config_.rocker_flat_rate_radps;
-    stance_flat_ = rocker && (stance_flat_ || w_b.squaredNorm() < flat * flat);
-    if (stance_flat_) {
-      filter_.update_velocity(state_, state_.q_nav_from_body * config_.forefoot_lever_b_m.cross(w_b));
-    } else {
-      filter_.update_zero_velocity(state_);
-    }
-    ++counters_.zupts;
-    // After the velocity update: the rate with the gyro bias it left.
-    if (config_.zero_rate_update) {
-      filter_.update_zero_rate(state_, strapdown_.body_rate(state_, sample.gyro_b_radps));
-    }
-  }
+  if (out.in_stance) update_in_stance(sample);
   if (!out.in_stance) stance_flat_ = false;
   prev_ = sample;
   out.state = state_;

@@ -148,6 +148,14 @@ class FootNavigator {
   // sensor's x axis, or y if x is near vertical, along +x).
   static Quat<T> level_attitude(const Vec3<T>& f_b);
   FootOutput<T> process(const ImuSample<T>& sample, bool still);
+  // process()'s stages. Before the alignment: gathers still samples; true
+  // when this sample ends there (out filled), false to navigate it.
+  bool aligning(const ImuSample<T>& sample, FootOutput<T>& out);
+  // The first standing sample after a gap: shifted, levelled, its
+  // covariance widened.
+  void restart_after_gap(const ImuSample<T>& sample, FootOutput<T>& out);
+  // A stance sample's velocity (plain or rocker) and rate updates.
+  void update_in_stance(const ImuSample<T>& sample);
   FootOutput<T> step_impl(const ImuSample<T>& sample, int still_override);
 
   FootNavConfig<T> config_;

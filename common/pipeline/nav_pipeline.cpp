@@ -138,90 +138,87 @@ void NavPipeline<T>::restart_across_gap(int i, bool other_ok, const Vec3<T>& oth
 }
 
 template <typename T>
-PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
-  PipelineOutput<T> out;
-  out.time_us = input.time_us;
-  bool mag_valid = input.mag_valid;
-  if (mag_valid && config_.foot_present[kRightFoot]) {
-    mag_valid = screens_[kRightFoot].apply_mag(input.mag_uT);
-    out.mag_rejected = !mag_valid;
-  }
-  for (int i = 0; i < kFootCount; ++i) {
-    if (!config_.foot_present[i]) continue;
-    const int other = 1 - i;
-    const bool other_ok = config_.foot_present[other] && input.imu_valid[other] && !in_gap_[other];
-    if (!input.imu_valid[i]) {
-      if (!in_gap_[i]) {
-        in_gap_[i] = true;
-        screens_[i].note_outage();
-        gap_other_start_m_[i] = other_ok ? feet_[other].state().pos_n_m : Vec3<T>::Zero();
-        corrector_.note_gap();
-      }
-      out.foot[i].time_us = input.time_us;
-      out.foot[i].valid = false;
-      continue;
-    }
-    const SampleVerdict verdict = screens_[i].apply(input.imu[i]);
-    out.verdict[i] = verdict;
-    if (!accepted(verdict)) {
-      // Dropped, never integrated. A time out of order may be the first
-      // sample after an outage: where the other foot was then, in case the
-      // next sample confirms it (kAcceptedAfterGap).
-      if ((verdict == SampleVerdict::kTimeJump || verdict == SampleVerdict::kTimeBackwards) && !time_gap_open_[i]) {
-        time_gap_open_[i] = true;
-        time_gap_other_start_m_[i] = other_ok ? feet_[other].state().pos_n_m : Vec3<T>::Zero();
-      }
-      out.foot[i].time_us = input.time_us;
-      out.foot[i].valid = false;
-      continue;
-    }
-    if (in_gap_[i]) {
-      in_gap_[i] = false;
-      restart_across_gap(i, other_ok, gap_other_start_m_[i]);
-    } else if (verdict == SampleVerdict::kAcceptedAfterGap) {
-      restart_across_gap(i, other_ok, time_gap_other_start_m_[i]);
-      feet_[i].note_time_rebase();
+void NavPipeline<T>::step_foot(int i, const PipelineInput<T>& input, PipelineOutput<T>& out) {
+  const int other = 1 - i;
+  const bool other_ok = config_.foot_present[other] && input.imu_valid[other] && !in_gap_[other];
+  if (!input.imu_valid[i]) {
+    if (!in_gap_[i]) {
+      in_gap_[i] = true;
+      screens_[i].note_outage();
+      gap_other_start_m_[i] = other_ok ? feet_[other].state().pos_n_m : Vec3<T>::Zero();
       corrector_.note_gap();
     }
-    time_gap_open_[i] = false;
-    out.foot[i] = input.still_override[i] < 0 ? feet_[i].step(input.imu[i])
-                                               : feet_[i].step(input.imu[i], input.still_override[i] != 0);
+    out.foot[i].time_us = input.time_us;
+    out.foot[i].valid = false;
+    return;
   }
-  for (int i = 0; i < kFootCount; ++i) {
-    const int other = 1 - i;
-    const bool both = config_.foot_present[other] && out.foot[i].valid && out.foot[other].valid &&
-                      out.foot[i].aligned && out.foot[other].aligned && !in_gap_[other] && !in_gap_[i];
-    if (both && out.foot[i].restarted && stance_records_[i] > 0) {
-      Vec3<T> o;
-      T rec_dyaw;
-      stance_record(i, o, rec_dyaw);
-      place_beside_other(i, o, rec_dyaw);
-      out.foot[i].state = feet_[i].state();
-      corrector_.note_restart();
-    } else if (both && out.foot[i].event == StanceEvent::kStanceStart && have_stance_pos_[other]) {
-      const T c = stance_c_[other], sn = stance_s_[other];
-      const Vec3<T> d = feet_[i].state().pos_n_m - stance_pos_[other];
-      const bool corrected = config_.relpose.mode != CorrectionMode::kClassical && i == kLeftFoot;
-      if (corrected && corrector_.searching() && have_locked_offset_ &&
-          d.x() * d.x() + d.y() * d.y() > config_.relpose.max_feet_apart_m * config_.relpose.max_feet_apart_m) {
-        // Lost beyond the search's reach (RelPoseConfig::max_feet_apart_m):
-        // back where it stood relative to the other foot while locked.
-        place_beside_other(i, locked_offset_m_, locked_dyaw_rad_);
-        out.foot[i].state = feet_[i].state();
-        corrector_.note_restart();
-        ++feet_replaced_;
-      } else {
-        const uint32_t slot = stance_records_[i] % 3;
-        stance_offset_ring_[i][slot] = Vec3<T>(c * d.x() + sn * d.y(), -sn * d.x() + c * d.y(), d.z());
-        stance_dyaw_ring_[i][slot] = wrap_pi(yaw_of(feet_[i].state()) - stance_yaw_[other]);
-        ++stance_records_[i];
-        if (corrected && !corrector_.searching() && corrector_.merged() && stance_records_[i] >= 3) {
-          stance_record(i, locked_offset_m_, locked_dyaw_rad_);  // medians, as the outage restart takes them
-          have_locked_offset_ = true;
-        }
-      }
+  const SampleVerdict verdict = screens_[i].apply(input.imu[i]);
+  out.verdict[i] = verdict;
+  if (!accepted(verdict)) {
+    // Dropped, never integrated. A time out of order may be the first
+    // sample after an outage: where the other foot was then, in case the
+    // next sample confirms it (kAcceptedAfterGap).
+    if ((verdict == SampleVerdict::kTimeJump || verdict == SampleVerdict::kTimeBackwards) && !time_gap_open_[i]) {
+      time_gap_open_[i] = true;
+      time_gap_other_start_m_[i] = other_ok ? feet_[other].state().pos_n_m : Vec3<T>::Zero();
     }
+    out.foot[i].time_us = input.time_us;
+    out.foot[i].valid = false;
+    return;
   }
+  if (in_gap_[i]) {
+    in_gap_[i] = false;
+    restart_across_gap(i, other_ok, gap_other_start_m_[i]);
+  } else if (verdict == SampleVerdict::kAcceptedAfterGap) {
+    restart_across_gap(i, other_ok, time_gap_other_start_m_[i]);
+    feet_[i].note_time_rebase();
+    corrector_.note_gap();
+  }
+  time_gap_open_[i] = false;
+  out.foot[i] = input.still_override[i] < 0 ? feet_[i].step(input.imu[i])
+                                             : feet_[i].step(input.imu[i], input.still_override[i] != 0);
+}
+
+template <typename T>
+void NavPipeline<T>::relate_to_other(int i, PipelineOutput<T>& out) {
+  const int other = 1 - i;
+  const bool both = config_.foot_present[other] && out.foot[i].valid && out.foot[other].valid &&
+                    out.foot[i].aligned && out.foot[other].aligned && !in_gap_[other] && !in_gap_[i];
+  if (both && out.foot[i].restarted && stance_records_[i] > 0) {
+    Vec3<T> o;
+    T rec_dyaw;
+    stance_record(i, o, rec_dyaw);
+    place_beside_other(i, o, rec_dyaw);
+    out.foot[i].state = feet_[i].state();
+    corrector_.note_restart();
+    return;
+  }
+  if (!both || out.foot[i].event != StanceEvent::kStanceStart || !have_stance_pos_[other]) return;
+  const T c = stance_c_[other], sn = stance_s_[other];
+  const Vec3<T> d = feet_[i].state().pos_n_m - stance_pos_[other];
+  const bool corrected = config_.relpose.mode != CorrectionMode::kClassical && i == kLeftFoot;
+  if (corrected && corrector_.searching() && have_locked_offset_ &&
+      d.x() * d.x() + d.y() * d.y() > config_.relpose.max_feet_apart_m * config_.relpose.max_feet_apart_m) {
+    // Lost beyond the search's reach (RelPoseConfig::max_feet_apart_m):
+    // back where it stood relative to the other foot while locked.
+    place_beside_other(i, locked_offset_m_, locked_dyaw_rad_);
+    out.foot[i].state = feet_[i].state();
+    corrector_.note_restart();
+    ++feet_replaced_;
+    return;
+  }
+  const uint32_t slot = stance_records_[i] % 3;
+  stance_offset_ring_[i][slot] = Vec3<T>(c * d.x() + sn * d.y(), -sn * d.x() + c * d.y(), d.z());
+  stance_dyaw_ring_[i][slot] = wrap_pi(yaw_of(feet_[i].state()) - stance_yaw_[other]);
+  ++stance_records_[i];
+  if (corrected && !corrector_.searching() && corrector_.merged() && stance_records_[i] >= 3) {
+    stance_record(i, locked_offset_m_, locked_dyaw_rad_);  // medians, as the outage restart takes them
+    have_locked_offset_ = true;
+  }
+}
+
+template <typename T>
+void NavPipeline<T>::note_stances(const PipelineOutput<T>& out) {
   for (int i = 0; i < kFootCount; ++i) {
     if (out.foot[i].valid && out.foot[i].in_stance && !in_gap_[i]) {
       stance_yaw_[i] = yaw_of(out.foot[i].state);
@@ -235,24 +232,43 @@ PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
     rel_yaw_left_right_ = stance_yaw_[kLeftFoot] - stance_yaw_[kRightFoot];
     have_rel_yaw_ = true;
   }
-  if (config_.foot_present[kLeftFoot] && config_.foot_present[kRightFoot] &&
-      config_.relpose.mode != CorrectionMode::kClassical) {
-    // Both feet share the detector window, so their outputs lag by the same
-    // delay; the magnetometer reading is delayed to match.
-    const int d = feet_[kRightFoot].delay();
-    const int len = d + 1;
-    mag_fifo_[mag_head_] = input.mag_uT;
-    mag_valid_fifo_[mag_head_] = mag_valid;
-    mag_age_fifo_[mag_head_] = input.mag_age_us;
-    mag_head_ = (mag_head_ + 1) % len;
-    const int idx = mag_head_;  // oldest of the last len entries
-    out.fit_ran = corrector_.step(feet_[kLeftFoot], feet_[kRightFoot], out.foot[kLeftFoot], out.foot[kRightFoot],
-                                  mag_fifo_[idx], mag_valid_fifo_[idx], mag_age_fifo_[idx], &out.fit);
-    if (out.fit_ran) {
-      out.foot[kLeftFoot].state = feet_[kLeftFoot].state();
-      out.foot[kRightFoot].state = feet_[kRightFoot].state();
-    }
+}
+
+template <typename T>
+void NavPipeline<T>::correct(const PipelineInput<T>& input, bool mag_valid, PipelineOutput<T>& out) {
+  // Both feet share the detector window, so their outputs lag by the same
+  // delay; the magnetometer reading is delayed to match.
+  const int d = feet_[kRightFoot].delay();
+  const int len = d + 1;
+  mag_fifo_[mag_head_] = input.mag_uT;
+  mag_valid_fifo_[mag_head_] = mag_valid;
+  mag_age_fifo_[mag_head_] = input.mag_age_us;
+  mag_head_ = (mag_head_ + 1) % len;
+  const int idx = mag_head_;  // oldest of the last len entries
+  out.fit_ran = corrector_.step(feet_[kLeftFoot], feet_[kRightFoot], out.foot[kLeftFoot], out.foot[kRightFoot],
+                                mag_fifo_[idx], mag_valid_fifo_[idx], mag_age_fifo_[idx], &out.fit);
+  if (out.fit_ran) {
+    out.foot[kLeftFoot].state = feet_[kLeftFoot].state();
+    out.foot[kRightFoot].state = feet_[kRightFoot].state();
   }
+}
+
+template <typename T>
+PipelineOutput<T> NavPipeline<T>::step(const PipelineInput<T>& input) {
+  PipelineOutput<T> out;
+  out.time_us = input.time_us;
+  bool mag_valid = input.mag_valid;
+  if (mag_valid && config_.foot_present[kRightFoot]) {
+    mag_valid = screens_[kRightFoot].apply_mag(input.mag_uT);
+    out.mag_rejected = !mag_valid;
+  }
+  for (int i = 0; i < kFootCount; ++i)
+    if (config_.foot_present[i]) step_foot(i, input, out);
+  for (int i = 0; i < kFootCount; ++i) relate_to_other(i, out);
+  note_stances(out);
+  if (config_.foot_present[kLeftFoot] && config_.foot_present[kRightFoot] &&
+      config_.relpose.mode != CorrectionMode::kClassical)
+    correct(input, mag_valid, out);
   for (int i = 0; i < kFootCount; ++i)
     if (config_.foot_present[i]) guard(i, out);
   return out;

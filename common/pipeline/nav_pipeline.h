@@ -106,6 +106,16 @@ class NavPipeline {
   // Puts foot i at that offset and relative heading from where the other
   // foot last stood.
   void place_beside_other(int i, const Vec3<T>& offset_m, T rel_dyaw_rad);
+  // step()'s stages. Foot i's sample through its screen, outage and gap
+  // handling into its navigator.
+  void step_foot(int i, const PipelineInput<T>& input, PipelineOutput<T>& out);
+  // At foot i's restart or stance start: re-placement beside the other foot,
+  // or a new stance record (and the locked offset while the fits hold).
+  void relate_to_other(int i, PipelineOutput<T>& out);
+  // Where and how each standing foot stands, for the records above.
+  void note_stances(const PipelineOutput<T>& out);
+  // The magnet correction, with the magnetometer delayed to the feet's lag.
+  void correct(const PipelineInput<T>& input, bool mag_valid, PipelineOutput<T>& out);
 
   PipelineConfig<T> config_;
   FootNavigator<T> feet_[kFootCount];

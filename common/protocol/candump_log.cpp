@@ -121,6 +121,105 @@ bool parse_canonical(const char* line, size_t n, CandumpLine* out) {
   return true;
 }
 
+// The fields of candump's "(seconds.micro) IFACE ID#DATA" line, each from
+// the cursor i, which it leaves after what it read; false for malformed.
+
+// (seconds.micro): candump always writes 6 fractional digits; fewer are read
+// as a fraction (canplayer does the same), more are refused.
+bool parse_stamp(const char* line, size_t n, size_t& i, int64_t& time_us) {
+  if (line[i++] != '(') return false;
+  int64_t sec = 0;
+  int sec_digits = 0;
+  while (i < n && line[i] >= '0' && line[i] <= '9') {
+    if (++sec_digits > 12) return false;  // beyond year 33,000
+    sec = sec * 10 + (line[i++] - '0');
+  }
+  if (sec_digits == 0 || i >= n || line[i++] != '.') return false;
+  int64_t usec = 0;
+  int frac = 0;
+  while (i < n && line[i] >= '0' && line[i] <= '9') {
+    if (++frac > 6) return false;
+    usec = usec * 10 + (line[i++] - '0');
+  }
+  if (frac == 0 || i >= n || line[i++] != ')') return false;
+  for (int k = frac; k < 6; ++k) usec *= 10;
+  time_us = sec * 1000000 + usec;
+  return true;
+}
+
+bool parse_iface(const char* line, size_t n, size_t& i, char* iface) {
+  if (i >= n || line[i] != ' ') return false;
+  while (i < n && line[i] == ' ') ++i;
+  size_t len = 0;
+  while (i < n && line[i] != ' ' && line[i] != '\t') {
+    // A NUL would end the name early: the line would not come back the same.
+    if (len >= 16 || line[i] == '\0') return false;
+    iface[len++] = line[i++];
+  }
+  if (len == 0 || i >= n) return false;
+  while (i < n && line[i] == ' ') ++i;
+  return true;
+}
+
+// ID#: 3 hex digits standard, 8 extended (the error flag in bit 29).
+bool parse_id(const char* line, size_t n, size_t& i, CanFrame& f) {
+  size_t id_digits = 0;
+  uint32_t id = 0;
+  while (i < n && line[i] != '#') {
+    const int v = hex_value(line[i++]);
+    if (v < 0 || ++id_digits > 8) return false;
+    id = (id << 4) | static_cast<uint32_t>(v);
+  }
+  if (i >= n || (id_digits != 3 && id_digits != 8)) return false;
+  ++i;  // '#'
+  if (id_digits == 8) {
+    if (id & 0x20000000u) f.flags = static_cast<uint8_t>(f.flags | CanFrame::kError);
+    else f.flags = static_cast<uint8_t>(f.flags | CanFrame::kExtended);
+    if (id > 0x3FFFFFFFu) return false;  // RTR / EFF bits are not written in the id
+    f.id = id & 0x1FFFFFFFu;
+  } else {
+    if (id > 0x7FFu) return false;
+    f.id = id;
+  }
+  return true;
+}
+
+// R[len]: a remote frame, nothing after it but whitespace.
+bool parse_remote(const char* line, size_t n, size_t& i, CanFrame& f) {
+  ++i;
+  f.flags = static_cast<uint8_t>(f.flags | CanFrame::kRemote);
+  f.len = 0;
+  if (i < n && line[i] >= '0' && line[i] <= '8') f.len = static_cast<uint8_t>(line[i++] - '0');
+  while (i < n && (line[i] == ' ' || line[i] == '\t')) ++i;
+  return i == n;
+}
+
+// Hex bytes, optionally '.'-separated (cansend's separator). Anything after
+// the data (candump -x writes direction and flags) is allowed only as
+// whitespace-separated words; we keep the frame.
+bool parse_data(const char* line, size_t n, size_t& i, bool fd, CanFrame& f) {
+  size_t bytes = 0;
+  while (i < n && line[i] != ' ' && line[i] != '\t') {
+    if (line[i] == '.') {
+      ++i;
+      continue;
+    }
+    if (i + 1 >= n) return false;
+    const int hi = hex_value(line[i]), lo = hex_value(line[i + 1]);
+    if (hi < 0 || lo < 0 || bytes >= (fd ? 64u : 8u)) return false;
+    if (bytes < 8) f.data[bytes] = static_cast<uint8_t>((hi << 4) | lo);
+    ++bytes;
+    i += 2;
+  }
+  if (fd) {
+    bool valid = false;
+    for (uint8_t l : kFdLengths) valid = valid || l == bytes;
+    if (!valid) return false;
+  }
+  f.len = static_cast<uint8_t>(bytes);
+  return true;
+}
+
 }  // namespace
 
 CandumpParse parse_candump_line(const char* line, size_t n, CandumpLine* out) {
@@ -130,56 +229,9 @@ CandumpParse parse_candump_line(const char* line, size_t n, CandumpLine* out) {
   while (i < n && (line[i] == ' ' || line[i] == '\t')) ++i;
   if (i == n) return CandumpParse::kEmpty;
   CandumpLine r;
-  // (seconds.micro) : candump always writes 6 fractional digits; fewer are
-  // read as a fraction (canplayer does the same), more are refused.
-  if (line[i++] != '(') return CandumpParse::kMalformed;
-  int64_t sec = 0;
-  int sec_digits = 0;
-  while (i < n && line[i] >= '0' && line[i] <= '9') {
-    if (++sec_digits > 12) return CandumpParse::kMalformed;  // beyond year 33,000
-    sec = sec * 10 + (line[i++] - '0');
-  }
-  if (sec_digits == 0 || i >= n || line[i++] != '.') return CandumpParse::kMalformed;
-  int64_t usec = 0;
-  int frac = 0;
-  while (i < n && line[i] >= '0' && line[i] <= '9') {
-    if (++frac > 6) return CandumpParse::kMalformed;
-    usec = usec * 10 + (line[i++] - '0');
-  }
-  if (frac == 0 || i >= n || line[i++] != ')') return CandumpParse::kMalformed;
-  for (int k = frac; k < 6; ++k) usec *= 10;
-  r.time_us = sec * 1000000 + usec;
-  // IFACE
-  if (i >= n || line[i] != ' ') return CandumpParse::kMalformed;
-  while (i < n && line[i] == ' ') ++i;
-  size_t len = 0;
-  while (i < n && line[i] != ' ' && line[i] != '\t') {
-    // A NUL would end the name early: the line would not come back the same.
-    if (len >= 16 || line[i] == '\0') return CandumpParse::kMalformed;
-    r.iface[len++] = line[i++];
-  }
-  if (len == 0 || i >= n) return CandumpParse::kMalformed;
-  while (i < n && line[i] == ' ') ++i;
-  // ID: 3 hex digits standard, 8 extended
-  size_t id_digits = 0;
-  uint32_t id = 0;
-  while (i < n && line[i] != '#') {
-    const int v = hex_value(line[i++]);
-    if (v < 0 || ++id_digits > 8) return CandumpParse::kMalformed;
-    id = (id << 4) | static_cast<uint32_t>(v);
-  }
-  if (i >= n || (id_digits != 3 && id_digits != 8)) return CandumpParse::kMalformed;
-  ++i;  // '#'
+  if (!parse_stamp(line, n, i, r.time_us) || !parse_iface(line, n, i, r.iface) || !parse_id(line, n, i, r.frame))
+    return CandumpParse::kMalformed;
   CanFrame& f = r.frame;
-  if (id_digits == 8) {
-    if (id & 0x20000000u) f.flags = static_cast<uint8_t>(f.flags | CanFrame::kError);
-    else f.flags = static_cast<uint8_t>(f.flags | CanFrame::kExtended);
-    if (id > 0x3FFFFFFFu) return CandumpParse::kMalformed;  // RTR / EFF bits are not written in the id
-    f.id = id & 0x1FFFFFFFu;
-  } else {
-    if (id > 0x7FFu) return CandumpParse::kMalformed;
-    f.id = id;
-  }
   bool fd = false;
   if (i < n && line[i] == '#') {  // CAN FD: ##F then data
     fd = true;
@@ -188,36 +240,11 @@ CandumpParse parse_candump_line(const char* line, size_t n, CandumpLine* out) {
     ++i;
     f.flags = static_cast<uint8_t>(f.flags | CanFrame::kFd);
   } else if (i < n && (line[i] == 'R' || line[i] == 'r')) {
-    ++i;
-    f.flags = static_cast<uint8_t>(f.flags | CanFrame::kRemote);
-    f.len = 0;
-    if (i < n && line[i] >= '0' && line[i] <= '8') f.len = static_cast<uint8_t>(line[i++] - '0');
-    while (i < n && (line[i] == ' ' || line[i] == '\t')) ++i;
-    if (i != n) return CandumpParse::kMalformed;
+    if (!parse_remote(line, n, i, f)) return CandumpParse::kMalformed;
     *out = r;
     return CandumpParse::kFrame;
   }
-  size_t bytes = 0;
-  while (i < n && line[i] != ' ' && line[i] != '\t') {
-    if (line[i] == '.') {  // cansend's optional byte separator
-      ++i;
-      continue;
-    }
-    if (i + 1 >= n) return CandumpParse::kMalformed;
-    const int hi = hex_value(line[i]), lo = hex_value(line[i + 1]);
-    if (hi < 0 || lo < 0 || bytes >= (fd ? 64u : 8u)) return CandumpParse::kMalformed;
-    if (bytes < 8) f.data[bytes] = static_cast<uint8_t>((hi << 4) | lo);
-    ++bytes;
-    i += 2;
-  }
-  // Anything after the data (candump -x writes direction and flags) is
-  // allowed only as whitespace-separated words; we keep the frame.
-  if (fd) {
-    bool valid = false;
-    for (uint8_t l : kFdLengths) valid = valid || l == bytes;
-    if (!valid) return CandumpParse::kMalformed;
-  }
-  f.len = static_cast<uint8_t>(bytes);
+  if (!parse_data(line, n, i, fd, f)) return CandumpParse::kMalformed;
   *out = r;
   return CandumpParse::kFrame;
 }
