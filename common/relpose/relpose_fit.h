@@ -14,27 +14,20 @@
 // or by all of C_c, the rigid model), then T_c translates it:
 //   p_i' = p_0 + Rz(psi) (p_i - p_0) + T_c,   R_m,i' = C_c R_m,i.
 // A foot's tilt error (its accelerometer bias over g) is constant and turns
-// its magnet, not its track; the rigid model swung the track about p_0 by it
-// and, over a stride-long lever, put mm of error into T_c.
+// its magnet, not its track; the rigid model swings the track about p_0 by
+// it and, over a stride-long lever, puts mm of error into T_c.
 // Prediction: b_i = R_s,i' R_m,i' B(R_m,i'' (s_i - p_i')) with B the magnet
 // model in its own frame.
 //
 // Ambient field and offset: while the magnetometer foot is still, the Earth
-// field, indoor anomalies and the sensor's hard iron add one constant vector c
-// in sensor axes. It is not estimated as a parameter but eliminated (variable
-// projection): the optimal c is the weighted mean of y_i - b_i, so residuals
-// and Jacobian rows are centred on their weighted means. The normal equations
-// stay 6x6 and c comes out as a by-product.
-//
-// Jacobians (left increments C_c <- exp([dth x]) C_c, T_c <- T_c + dT), with
-// Q = R_m,i', J = dB/dv at v = Q' u, u = s_i - p_i', q = s_i - p_0 - T_c:
-//   db/dT   = -R_s' Q J Q'
-//   db/dth  = -R_s' [(Q B) x] + R_s' Q J Q' [q x]             (rigid)
-//   db/dth  = -R_s' [(Q B) x] + R_s' Q J Q' ([u x] + [a x] e_z e_z')
-//             with a = Rz(psi) (p_i - p_0), psi taken to follow dth_z
-//             (track about the vertical)
-// Derivation in docs/relpose-fit.md; tests/unit/relpose_test.cpp checks both
-// against central differences.
+// field, indoor anomalies and the sensor's hard iron add a field in sensor
+// axes that is not estimated as a parameter but eliminated (variable
+// projection): the normal equations stay 6x6 and the ambient comes out as a
+// by-product. Its three models (constant; turning with a rolling still
+// sensor; a swinging sensor in the Earth field) are in relpose_ambient.h,
+// the damped least-squares loop in damped_least_squares.h, the prediction's
+// Jacobian (left increments C_c <- exp([dth x]) C_c, T_c <- T_c + dT) with
+// its derivation at predict_with_track() in relpose_fit.cpp.
 //
 // Observability: a single dipole leaves the rotation about its own axis
 // unobservable, so a weak prior on the rotation (sigma prior_rot_rad) keeps
@@ -92,10 +85,17 @@ class SegmentBuffer {
 enum class FitStatus : uint8_t {
   kOk = 0,
   kTooFewSamples = 1,    // after rejecting weak and saturated samples
-  kIllConditioned = 2,   // position not determined by the data
-  kNotConverged = 3,     // cost still falling fast at the last iteration
+  kIllConditioned = 2,   // position (or the eliminated ambient) not determined by the data
+  kNotConverged = 3,     // still stepping (|dx| > 1e-3) at the last iteration
   kLargeResidual = 4,    // model does not explain the readings (anomaly, wrong pairing)
+  // The model gives no residual at the start: the magnet inside the dipole
+  // model's minimum range of the sensor, or (variant B) a reading equal to
+  // its prediction. A singular ambient elimination is kIllConditioned.
+  kPredictionFailed = 5,
 };
+// FitStatus values, for counters indexed by status (new values go at the end:
+// the --fits CSV carries the number).
+constexpr int kFitStatusCount = 6;
 
 // METHOD.md's two costs: A matches the field vector (ambient eliminated), B
 // matches |reading - magnet| to the geomagnetic magnitude (eliminated as the
@@ -173,7 +173,7 @@ struct RelPoseFitResult {
   Vec3<T> rot_c_rad = Vec3<T>::Zero();  // C_c = exp([rot x])
   Eigen::Matrix<T, 6, 6> covariance = Eigen::Matrix<T, 6, 6>::Zero();  // [T_c; rot]
   // Eliminated ambient, sensor axes: kSensorStill the ambient at the
-  // segment's first sample (the constant c; with still_sensor_turns
+  // segment's first sample used (the constant c; with still_sensor_turns
   // R_s,0' e + o); kSensorMoving the hard iron o. ambient_nav_uT: e, the
   // field in the navigation frame, where the model has it.
   Vec3<T> ambient_sensor_uT = Vec3<T>::Zero();
