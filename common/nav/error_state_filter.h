@@ -4,7 +4,7 @@
 // Error state dx = [dp(3) dv(3) phi(3) dba(3) dbg(3)], nav frame ENU.
 // Attitude error phi is in the navigation frame: C_true = exp([phi x]) C_est.
 // Biases: true = estimate + error. Continuous error dynamics (derivation in
-// docs/nav-filter.md):
+// docs/navigation.md, "Error-state filter"):
 //   dp'  = dv
 //   dv'  = -[f_n x] phi - C dba + w_a
 //   phi' = -C dbg + w_g
@@ -24,25 +24,6 @@ namespace magstride {
 
 template <typename T>
 struct FilterNoise {
-  // The same parameters in another scalar type (float firmware, double oracle).
-  template <typename U>
-  FilterNoise<U> cast() const {
-    FilterNoise<U> o;
-    o.accel_noise_mps2_rthz = U(accel_noise_mps2_rthz);
-    o.gyro_noise_radps_rthz = U(gyro_noise_radps_rthz);
-    o.accel_bias_rw_mps3_rthz = U(accel_bias_rw_mps3_rthz);
-    o.gyro_bias_rw_radps2_rthz = U(gyro_bias_rw_radps2_rthz);
-    o.zupt_sigma_mps = U(zupt_sigma_mps);
-    o.zaru_sigma_radps = U(zaru_sigma_radps);
-    o.init_pos_sigma_m = U(init_pos_sigma_m);
-    o.init_vel_sigma_mps = U(init_vel_sigma_mps);
-    o.init_tilt_sigma_rad = U(init_tilt_sigma_rad);
-    o.init_yaw_sigma_rad = U(init_yaw_sigma_rad);
-    o.init_accel_bias_sigma_mps2 = U(init_accel_bias_sigma_mps2);
-    o.init_gyro_bias_sigma_radps = U(init_gyro_bias_sigma_radps);
-    return o;
-  }
-
   // Process noise as densities. Deliberately far above the ADIS16470's own
   // figures (VRW 6e-4 m/s^2/sqrt(Hz), ARW 1e-4 rad/s/sqrt(Hz)): it has to
   // cover what the model lacks (scale, misalignment, vibration, the foot never

@@ -180,16 +180,13 @@ void FootNavigator<T>::restart_after_gap(const ImuSample<T>& sample, FootOutput<
   state_.q_nav_from_body = (turn * heading * level).normalized();
   using F = ErrorStateFilter<T>;
   auto& P = filter_.covariance();
-  // Half a stride of position, walking speed, a few degrees of heading.
-  const T sp = T(0.4), sv = T(1.5), sy = T(0.05);
+  const T sp = config_.restart_pos_sigma_m, sv = config_.restart_vel_sigma_mps, sy = config_.restart_yaw_sigma_rad;
   for (int i = 0; i < 3; ++i) {
     P(F::kPos + i, F::kPos + i) += sp * sp;
     P(F::kVel + i, F::kVel + i) += sv * sv;
   }
   P(F::kAtt + 2, F::kAtt + 2) += sy * sy;
-  // The levelling used one sample of a foot just come to rest: a few
-  // degrees, for the stance's ZUPTs to refine.
-  const T st = T(0.05);
+  const T st = config_.restart_tilt_sigma_rad;
   P(F::kAtt + 0, F::kAtt + 0) += st * st;
   P(F::kAtt + 1, F::kAtt + 1) += st * st;
 }

@@ -71,6 +71,14 @@ struct FootNavConfig {
   // the plain ZUPT: a recording whose boot geometry is not known keeps it.
   Vec3<T> forefoot_lever_b_m = Vec3<T>::Zero();
   T rocker_flat_rate_radps = T(0.1);
+  // The restart after a gap (an outage or a time rebase) adds to the frozen
+  // state's covariance: half a stride of position, walking speed, a few
+  // degrees of heading; and a few degrees of tilt, since the levelling used
+  // one sample of a foot just come to rest, for the stance's ZUPTs to refine.
+  T restart_pos_sigma_m = T(0.4);
+  T restart_vel_sigma_mps = T(1.5);
+  T restart_yaw_sigma_rad = T(0.05);
+  T restart_tilt_sigma_rad = T(0.05);
 };
 
 template <typename T>

@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include "common/nav/earth.h"
+#include "common/pipeline/settings.h"
+#include "common/protocol/sil_stream.h"
 
 namespace magstride {
 
@@ -19,30 +21,17 @@ int clip_run_samples(double seconds, double rate_hz) {
 
 PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_rad) {
   PipelineConfig<double> cfg;
+  apply_setting_defaults(cfg, rate_hz);
+  // The default fast-gait window is held to 3 samples at least, as the
+  // window is (--set fast_window_s rounds alone): the same from 100 Hz up.
+  const int fast_window = detector_window_samples(find_setting("fast_window_s")->default_value, rate_hz);
   for (auto& f : cfg.foot) {
     f.strapdown.gravity_mps2 = EarthModel::normal_gravity_mps2(latitude_rad, 0.0);
     // Only the vertical Earth rate is compensated: its horizontal part needs
     // true north, which a foot-mounted INS indoors does not know.
     f.strapdown.earth_rate_n_radps = Eigen::Vector3d(0, 0, EarthModel::kEarthRate_radps * std::sin(latitude_rad));
-    f.detector.kind = DetectorKind::kShoe;
     f.detector.gravity_mps2 = f.strapdown.gravity_mps2;
-    f.detector.window = detector_window_samples(0.0125, rate_hz);
-    f.detector.threshold = 1e7;
-    // Gait-adaptive above that (zero_velocity_detector.h): PyShoe's fast
-    // 2017-11-27 session, median ARMSE 1.14 m -> 0.17 m, worst trial
-    // 5.8 m -> 0.45 m; the normal-gait recordings and the simulator do not move.
-    f.detector.adaptive = true;
-    // While the threshold is raised, a ~30 ms window decides (docs/navigation.md,
-    // "Fast-gait window"): a rolling foot's rate wobbles within its short
-    // stance, and the longer average makes its valley one valley. (The
-    // detector takes a fast window shorter than its window as the window.)
-    f.detector.fast_window = detector_window_samples(0.03, rate_hz);
-    f.stance.min_stance_us = 40000;
-    f.align_us = 1000000;
-    // The clip repair stays off (every level 0) unless a sensor's range is
-    // reached in walking (tools/params/nav/*.nav); when on, a clipped run may
-    // last 80 ms: the PyShoe GX5-25's longest are 12 gyro samples at 200 Hz.
-    f.clip.max_run = clip_run_samples(0.08, rate_hz);
+    f.detector.fast_window = fast_window;
   }
   return cfg;
 }
@@ -50,46 +39,60 @@ PipelineConfig<double> default_pipeline_config(double rate_hz, double latitude_r
 template <typename T>
 PipelineConfig<T> cast_config(const PipelineConfig<double>& cfg_d) {
   PipelineConfig<T> cfg;
+  copy_settings(cfg_d, cfg);
+  // What the table does not hold: which feet a recording has, what the
+  // latitude and the magnet's axis give, and the detector's copies of the
+  // foot's gravity and centring (FootNavigator sets the latter from its own).
   for (int f = 0; f < kFootCount; ++f) {
     cfg.foot_present[f] = cfg_d.foot_present[f];
     const auto& a = cfg_d.foot[f];
     auto& b = cfg.foot[f];
-    b.strapdown.gravity_mps2 = T(a.strapdown.gravity_mps2);
     b.strapdown.earth_rate_n_radps = a.strapdown.earth_rate_n_radps.template cast<T>();
-    b.detector.kind = a.detector.kind;
-    b.detector.window = a.detector.window;
     b.detector.gravity_mps2 = T(a.detector.gravity_mps2);
-    b.detector.sigma_accel_mps2 = T(a.detector.sigma_accel_mps2);
-    b.detector.sigma_gyro_radps = T(a.detector.sigma_gyro_radps);
-    b.detector.threshold = T(a.detector.threshold);
-    b.detector.adaptive = a.detector.adaptive;
-    b.detector.adapt_block_us = a.detector.adapt_block_us;
-    b.detector.adapt_blocks = a.detector.adapt_blocks;
-    b.detector.fast_window = a.detector.fast_window;
     b.detector.centred = a.detector.centred;
-    b.detector.adapt_margin = T(a.detector.adapt_margin);
-    b.detector.adapt_max_threshold = T(a.detector.adapt_max_threshold);
-    b.stance = a.stance;
-    b.noise = a.noise.template cast<T>();
-    b.align_us = a.align_us;
-    b.align_min_us = a.align_min_us;
-    b.align_gyro_sd_max_radps = T(a.align_gyro_sd_max_radps);
-    b.zero_rate_update = a.zero_rate_update;
-    b.detector_centered = a.detector_centered;
-    b.forefoot_lever_b_m = a.forefoot_lever_b_m.template cast<T>();
-    b.rocker_flat_rate_radps = T(a.rocker_flat_rate_radps);
-    b.clip.gyro_radps = T(a.clip.gyro_radps);
-    b.clip.accel_mps2 = a.clip.accel_mps2.template cast<T>();
-    b.clip.max_run = a.clip.max_run;
-    cfg.screen[f] = cfg_d.screen[f].template cast<T>();
   }
-  // All of it: before, 25 of its 44 settings fell back to their defaults in
-  // the float configuration the firmware runs.
-  cfg.relpose = cfg_d.relpose.template cast<T>();
+  cfg.relpose.C_left_body_from_magnet = cfg_d.relpose.C_left_body_from_magnet.template cast<T>();
   return cfg;
 }
 
 template PipelineConfig<float> cast_config<float>(const PipelineConfig<double>&);
 template PipelineConfig<double> cast_config<double>(const PipelineConfig<double>&);
+
+namespace {
+// The header's value as it is (decode_sil_header has checked it), through
+// the table.
+void put(PipelineConfig<double>& c, const char* name, double value, double rate_hz) {
+  if (const Setting* s = find_setting(name)) set_setting(*s, c, value, rate_hz);
+}
+}  // namespace
+
+PipelineConfig<float> sil_pipeline_config(const SilHeader& h) {
+  const double rate_hz = double(h.rate_hz);
+  PipelineConfig<double> c = default_pipeline_config(rate_hz, double(h.latitude_rad));
+  c.foot_present[kLeftFoot] = (h.feet_present & 1u) != 0;
+  c.foot_present[kRightFoot] = (h.feet_present & 2u) != 0;
+  put(c, "correction_mode", h.mode, rate_hz);
+  put(c, "fit_delay_samples", h.fit_delay_samples, rate_hz);
+  put(c, "fit_in_step", 1, rate_hz);  // the app turns it off where a background context runs it
+  const char* magnet_pos[3] = {"magnet_pos_x", "magnet_pos_y", "magnet_pos_z"};
+  const char* magnetometer_pos[3] = {"magnetometer_pos_x", "magnetometer_pos_y", "magnetometer_pos_z"};
+  const char* lever[3] = {"forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z"};
+  const char* accel_clip[3] = {"accel_clip_x", "accel_clip_y", "accel_clip_z"};
+  for (int i = 0; i < 3; ++i) {
+    put(c, magnet_pos[i], double(h.magnet_pos_left_body_m[i]), rate_hz);
+    put(c, magnetometer_pos[i], double(h.magnetometer_pos_right_body_m[i]), rate_hz);
+    put(c, lever[i], double(h.forefoot_lever_b_m[i]), rate_hz);
+    // As magstride-eval sets them from the sensor's .nav (the float it casts
+    // to travels, and float -> double -> float is exact).
+    put(c, accel_clip[i], double(h.accel_clip_mps2[i]), rate_hz);
+  }
+  put(c, "magnet_moment", double(h.magnet_moment_Am2), rate_hz);
+  put(c, "gyro_clip", double(h.gyro_clip_radps), rate_hz);
+  if (h.clip_max_run > 0) put(c, "gyro_clip_max_run_s", h.clip_max_run / rate_hz, rate_hz);
+  const Eigen::Vector3d axis = Eigen::Vector3d(double(h.magnet_axis_left_body[0]), double(h.magnet_axis_left_body[1]),
+                                               double(h.magnet_axis_left_body[2])).normalized();
+  c.relpose.C_left_body_from_magnet = quat_from_two_unit_vectors<double>(Eigen::Vector3d::UnitZ(), axis).toRotationMatrix();
+  return cast_config<float>(c);
+}
 
 }  // namespace magstride

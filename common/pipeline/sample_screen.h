@@ -49,17 +49,6 @@ struct SampleScreenConfig {
   // recordings' longest is 25 ms (OpenShoe, 6 periods at 250 Hz); 50 ms is
   // twice that, and still a short arc of a swing (0.5 rad at 10 rad/s).
   int64_t max_step_us = 50000;
-
-  // Every member, next to the members (cast_config).
-  template <typename U>
-  SampleScreenConfig<U> cast() const {
-    SampleScreenConfig<U> c;
-    c.accel_full_scale_mps2 = U(accel_full_scale_mps2);
-    c.gyro_full_scale_radps = U(gyro_full_scale_radps);
-    c.mag_full_scale_uT = U(mag_full_scale_uT);
-    c.max_step_us = max_step_us;
-    return c;
-  }
 };
 
 enum class SampleVerdict : uint8_t {

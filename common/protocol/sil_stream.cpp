@@ -3,7 +3,6 @@
 #include <cmath>
 #include <cstring>
 
-#include "common/pipeline/pipeline_defaults.h"
 #include "common/protocol/little_endian.h"
 
 namespace magstride {
@@ -117,35 +116,6 @@ void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kR
   const uint16_t age = static_cast<uint16_t>(a < 0 ? 0 : (a > 65535 ? 65535 : a));
   out[69] = static_cast<uint8_t>(age & 0xFFu);
   out[70] = static_cast<uint8_t>(age >> 8);
-}
-
-PipelineConfig<float> sil_pipeline_config(const SilHeader& h) {
-  PipelineConfig<double> c = default_pipeline_config(double(h.rate_hz), double(h.latitude_rad));
-  c.foot_present[kLeftFoot] = (h.feet_present & 1u) != 0;
-  c.foot_present[kRightFoot] = (h.feet_present & 2u) != 0;
-  c.relpose.mode = static_cast<CorrectionMode>(h.mode);
-  c.relpose.apply_delay_samples = h.fit_delay_samples;
-  c.relpose.fit_in_step = true;  // the app turns it off where a background context runs it
-  c.relpose.magnet_pos_left_body_m =
-      Eigen::Vector3d(double(h.magnet_pos_left_body_m[0]), double(h.magnet_pos_left_body_m[1]), double(h.magnet_pos_left_body_m[2]));
-  const Eigen::Vector3d axis = Eigen::Vector3d(double(h.magnet_axis_left_body[0]), double(h.magnet_axis_left_body[1]),
-                                               double(h.magnet_axis_left_body[2])).normalized();
-  c.relpose.C_left_body_from_magnet = quat_from_two_unit_vectors<double>(Eigen::Vector3d::UnitZ(), axis).toRotationMatrix();
-  c.relpose.magnetometer_pos_right_body_m =
-      Eigen::Vector3d(double(h.magnetometer_pos_right_body_m[0]), double(h.magnetometer_pos_right_body_m[1]),
-                      double(h.magnetometer_pos_right_body_m[2]));
-  c.relpose.magnet_moment_Am2 = double(h.magnet_moment_Am2);
-  const Eigen::Vector3d lever(double(h.forefoot_lever_b_m[0]), double(h.forefoot_lever_b_m[1]),
-                              double(h.forefoot_lever_b_m[2]));
-  for (auto& foot : c.foot) {
-    foot.forefoot_lever_b_m = lever;
-    // As magstride-eval sets it from the sensor's .nav (the float it casts
-    // to travels, and float -> double -> float is exact).
-    foot.clip.gyro_radps = double(h.gyro_clip_radps);
-    for (int i = 0; i < 3; ++i) foot.clip.accel_mps2(i) = double(h.accel_clip_mps2[i]);
-    if (h.clip_max_run > 0) foot.clip.max_run = h.clip_max_run;
-  }
-  return cast_config<float>(c);
 }
 
 }  // namespace magstride

@@ -74,9 +74,8 @@ bool decode_sil_record(const uint8_t* p, PipelineInput<float>& in);
 // Writes imu_valid false as bits 1-2 (the six values as given).
 void encode_sil_record(const PipelineInput<float>& in, uint8_t out[SilHeader::kRecordBytes]);
 
-// The pipeline configuration a stream asks for: the shared defaults, the
-// stream's rate, latitude, mode, magnet geometry, fit delay, boot lever and
-// clip repair.
-PipelineConfig<float> sil_pipeline_config(const SilHeader& h);
+// The navigation configuration a stream asks for is built in
+// common/pipeline/pipeline_defaults.h (sil_pipeline_config): this code only
+// reads and writes the format.
 
 }  // namespace magstride

@@ -22,14 +22,14 @@ struct EvalOptions {
   double latitude_deg = 52.23;
   double threshold = -1.0;  // <0: the detector's default
   int window = 0;           // 0: default for the rate
-  // Overrides by name (see kParamNames in evaluation.cpp / --set in --help).
+  // Overrides by name: the settings table's (check_param; --list-settings).
   std::vector<std::pair<std::string, double>> params;
   // Reference still labels (one per recording row) replacing the detector's
   // decision, for the one-foot case; empty: the detector decides.
   std::vector<uint8_t> zv_labels;
   // Folder of per-sensor parameter sets (*.nav: `sensor_match = TEXT` plus
-  // --set names); the first whose TEXT occurs in the sidecar's sensor.model
-  // applies before `params`. Empty: none.
+  // settings, `NAME = VALUE`); the first whose TEXT occurs in the sidecar's
+  // sensor.model applies before `params`. Empty: none.
   std::string sensor_params_dir;
 };
 
@@ -38,7 +38,8 @@ struct EvalOptions {
 double median_dt_s(const std::vector<int64_t>& t_us);
 
 // The per-sensor parameter set for a sensor model: its path and overrides, or
-// an empty path when none matches; false with `error` on a malformed file.
+// an empty path when none matches; false with `error` on a malformed file
+// or an entry check_param refuses ("FILE: what (line N)").
 bool find_sensor_params(const std::string& dir, const std::string& model, std::string& path,
                         std::vector<std::pair<std::string, double>>& params, std::string& error);
 
@@ -46,14 +47,23 @@ bool find_sensor_params(const std::string& dir, const std::string& model, std::s
 bool read_zv_labels(const std::string& path, const std::string& column, std::vector<uint8_t>& out,
                     std::string& error);
 
-// Names accepted by EvalOptions::params; returns false for an unknown name.
+// Whether --set and a .nav may set `name`: a setting of the table
+// (common/pipeline/settings.h) that no other source sets (Setting::set_by).
 bool is_known_param(const std::string& name);
-// Whether `value` is one `name` takes (the same check for --set and a .nav):
-// false with what it must be in `why`.
+// Whether `value` is one `name` takes: false with what it must be in `why`.
 bool param_value_ok(const std::string& name, double value, std::string& why);
+// Both, the one check for --set and a .nav: false with the whole message
+// (unknown name, set elsewhere, or what the value must be and what it was).
+bool check_param(const std::string& name, double value, std::string& error);
 const std::vector<std::string>& param_names();
+// The settings table as magstride-eval --list-settings prints it: name,
+// unit, default, range, where, help; one row each.
+std::string settings_table_text();
+// The settings --set takes, by where they apply, for --help.
+std::string settings_help_text();
 
-// Default configuration for a sample rate (window scaled to ~12 ms).
+// Default configuration for a sample rate (default_pipeline_config), the
+// options' detector, window, threshold and mode, then `params` in order.
 PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz);
 // The boot's geometry, where the sidecar has it (`boot.forefoot_in_imu_body_m`,
 // the rocker ZUPT's lever), as forefoot_lever_x/y/z parameters appended to
@@ -130,7 +140,8 @@ bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std
                      std::string& error);
 // The fit log (--fits): one row per fit, world frame where available.
 bool write_fits_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path, std::string& error);
-bool write_plot_svg(const rec::Recording& rec, const EvalResult& res, const std::string& path,
-                    std::string& error);
+// The plan (equal aspect) and height against the truth, drawn by matplotlib
+// (tools/plots/track.py) as SVG, PNG or PDF by the path's extension.
+bool write_plot(const rec::Recording& rec, const EvalResult& res, const std::string& path, std::string& error);
 
 }  // namespace magstride::eval
