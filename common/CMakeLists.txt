@@ -9,6 +9,7 @@ add_library(magstride_common STATIC
   pipeline/nav_pipeline.cpp
   pipeline/sample_screen.cpp
   pipeline/pipeline_defaults.cpp
+  pipeline/settings.cpp
   protocol/can_protocol.cpp
   protocol/candump_log.cpp
   protocol/sil_stream.cpp
@@ -17,6 +18,15 @@ add_library(magstride_common STATIC
   field/tabulated_field.cpp
   relpose/relpose_fit.cpp
   relpose/relpose_corrector.cpp
+  relpose/relpose_correction_geometry.cpp
+  relpose/relpose_deferred_fit.cpp
+  relpose/relpose_frame_merge.cpp
+  relpose/relpose_fused_correction.cpp
+  relpose/relpose_lock.cpp
+  relpose/relpose_patent_correction.cpp
+  relpose/relpose_reading_instant.cpp
+  relpose/relpose_search.cpp
+  relpose/relpose_stance_buffers.cpp
 )
 target_include_directories(magstride_common PUBLIC ${PROJECT_SOURCE_DIR})
 # Eigen as a system header: warnings stay about our code.

@@ -142,28 +142,6 @@ struct RelPoseFitConfig {
   // end error does not move beyond its spread; ideal sensors, chain: 0.53
   // -> 0.08 m. Variant B keeps its scalar constant.
   bool still_sensor_turns = true;
-
-  // Every member, for the double -> float configuration (the firmware's):
-  // a member added above must be added here (CastConfig test).
-  template <typename U>
-  RelPoseFitConfig<U> cast() const {
-    RelPoseFitConfig<U> o;
-    o.variant = variant;
-    o.iterations = iterations;
-    o.lambda0 = U(lambda0);
-    o.min_signal_uT = U(min_signal_uT);
-    o.saturation_uT = U(saturation_uT);
-    o.noise_uT = U(noise_uT);
-    o.model_rel_error = U(model_rel_error);
-    o.huber_k = U(huber_k);
-    o.prior_rot_rad = U(prior_rot_rad);
-    o.max_pos_sigma_m = U(max_pos_sigma_m);
-    o.max_rms_norm = U(max_rms_norm);
-    o.min_samples = min_samples;
-    o.track_turns_about_vertical = track_turns_about_vertical;
-    o.still_sensor_turns = still_sensor_turns;
-    return o;
-  }
 };
 
 template <typename T>

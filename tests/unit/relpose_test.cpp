@@ -244,6 +244,27 @@ TEST(RelPoseFit, RejectsAStillMagnetAndAFarOne) {
   EXPECT_EQ(fit.fit(few).status, FitStatus::kTooFewSamples);
 }
 
+// A model that gives no residual at the start has its own status, not
+// kTooFewSamples: variant B on readings the magnet alone explains to the bit
+// (no ambient, no noise) leaves |y - b| zero, without a direction.
+TEST(RelPoseFit, AFailedPredictionIsNotTooFewSamples) {
+  sim::Rng rng(6);
+  RelPoseFitConfig<double> cfg;
+  cfg.variant = FitVariant::kGeomagneticResidual;
+  const RelPoseFit<double> fit(cfg, nominal_magnet());
+  const Swing sw = make_swing(rng, Vector3d::Zero(), Vector3d::Zero(), -0.2, 0.0);
+  const Vector3d pivot = sw.estimated[0].magnet_pos_n_m;
+  SegmentBuffer<double> exact;
+  for (int i = 0; i < sw.estimated.size(); ++i) {
+    RelPoseSample<double> s = sw.estimated[i];
+    ASSERT_TRUE(fit.predict(s, pivot, Vector3d::Zero(), Matrix3d::Identity(), s.field_uT, nullptr));
+    exact.push(s);
+  }
+  const auto r = fit.fit(exact);
+  EXPECT_EQ(r.status, FitStatus::kPredictionFailed);
+  EXPECT_EQ(r.used_samples, exact.size());
+}
+
 TEST(RelPoseFit, FloatMatchesDouble) {
   sim::Rng rng(8);
   const Swing sw = make_swing(rng, Vector3d(0.02, -0.01, 0.01), Vector3d(0.01, 0.02, -0.02), -0.2, 0.4);
@@ -388,7 +409,7 @@ TEST(RelPoseFit, StepThreeAmbientTurnsWithARollingSensor) {
   // The first form of this model (e and o with the e block as wsum I less
   // the o block's share) left a pivot of a few float epsilons for a sensor
   // that barely turns: 10 of 300 such fits failed in float, and some passed
-  // with rms 0 and T_c 5-10 cm off (found by review, 2026-12-14).
+  // with rms 0 and T_c 5-10 cm off.
   for (const Outcome* o : {&turning, &turning_still}) {
     EXPECT_EQ(o->ok_f, o->ok_d);
     EXPECT_LT(o->worst_float_gap_m, 1e-3);
@@ -409,7 +430,7 @@ TEST(RelPoseFit, Step4RecoversTheSensorFootsErrorInTheEarthField) {
     EXPECT_EQ(res.kind, SegmentKind::kSensorMoving);
     if (res.status != FitStatus::kOk) continue;
     ++ok;
-    // The magnet moved by G, so the sensor by G^-1 (RelPoseCorrector::apply_to_sensor_foot).
+    // The magnet moved by G, so the sensor by G^-1 (CorrectionGeometry::pose_measurement).
     const Matrix3d CT = rot(res.rot_c_rad).transpose();
     const int mid = sw.estimated.size() / 2;
     const Vector3d s_fix = res.pivot_n_m + CT * (sw.estimated[mid].sensor_pos_n_m - res.pivot_n_m - res.T_c_m);
