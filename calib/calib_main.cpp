@@ -3,14 +3,17 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <random>
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "calib/band_plot.h"
 #include "calib/bench_data.h"
 #include "calib/calib_main.h"
 #include "calib/dipole_fit.h"
@@ -26,9 +29,24 @@ using nlohmann::json;
 
 namespace {
 
-const char* kUsage = R"(usage: magstride-calib COMMAND [options]
+[[noreturn]] void die(const std::string& msg, int code = 2) {
+  std::fprintf(stderr, "magstride-calib: %s\n", msg.c_str());
+  std::exit(code);
+}
 
-Bench calibration of the boot magnet's field (docs/calibration.md).
+struct Args {
+  std::string command, input, output, plot, write_queries, write_results, grid_text;
+  FitOptions fit;
+  BenchReadOptions read;
+  SelectionOptions sel;
+  GridSpec grid;
+  uint32_t id = 0;
+  int queries = 100000;
+  bool raw = false, json_out = false, quiet = false, no_grid = false, no_soft_iron = false;
+  bool grid_explicit = false;
+};
+
+const char* kDescription = R"(Bench calibration of the boot magnet's field (docs/calibration.md).
 
 commands:
   fit BENCH.csv      Ceres fit of N dipoles + offset (+ soft iron); parameters
@@ -41,122 +59,108 @@ commands:
   dump BLOB          the blob, human-readable (validates version and CRC)
   interp BENCH.csv   triangulation timing for tools/bench-calib: build,
                      export, and interpolation of random queries
-
-common options:
-  --dipoles N        dipoles in the fitted model (fit, export; default 1)
-  --no-soft-iron     do not fit the bench sensor's soft iron
-  --sigma-noise-uT S per-reading noise (default 0.61, LIS3MDL UHP)
-  --sigma-pos-m S    rig position error (default 2e-4)
-  --full-scale-uT F  readings at or above 99.5% of this are saturated (default 1600)
-  --json             machine-readable output on stdout
-  --quiet            no progress on stderr
-select:
-  --folds K (default 5) --seed S (default 1) --counts LIST (default 1,2,3)
-  --plot FILE.svg    error per band, one line per model
-export:
-  -o FILE            output blob
-  --grid RxTxP       always tabulate the residual on this grid (12x19x20 by
-                     default); --no-grid: dipoles only. Without either, the
-                     grid is kept only if 5-fold cross-validation shows that
-                     it lowers the 10-40 cm error (it does not when the
-                     dipoles already fit within the bench's noise)
-  --r-min M --r-max M  grid radii (default 0.05 0.60)
-  --id N             calibration id written into the blob (default 0)
-interp:
-  --queries N        random queries in the points' shell (default 100000)
-  --raw              interpolate the raw field (as scipy would), not |p|^3 B
-  --write-queries F  write the queries (x_m,y_m,z_m) for an external check
-  --write-results F  write the interpolated values (bx_uT,by_uT,bz_uT; NaN outside)
-  -o FILE            also time the export of a blob to FILE
 )";
 
-[[noreturn]] void die(const std::string& msg, int code = 2) {
-  std::fprintf(stderr, "magstride-calib: %s\n", msg.c_str());
-  std::exit(code);
+// The old parser's rule for numbers, kept: CLI11 alone would take "nan" and "inf".
+const CLI::Validator kFinite(
+    [](std::string& v) {
+      char* end = nullptr;
+      const double x = std::strtod(v.c_str(), &end);
+      return v.empty() || *end || !std::isfinite(x) ? v + " is not a finite number" : std::string();
+    },
+    "");
+
+// Every option is accepted with every command (those a command does not use
+// are ignored), as the groups in --help say where each applies.
+void add_options(CLI::App& app, Args& a) {
+  app.add_option("command", a.command, "fit, select, export, dump or interp")->type_name("COMMAND");
+  app.add_option("input", a.input, "the bench session (BENCH.csv), or the blob for dump")->type_name("FILE");
+  const std::string common = "common options", select = "select", exp = "export", interp = "interp";
+  app.get_help_ptr()->description("this text")->group(common);
+  app.add_option("--dipoles", a.fit.dipoles, "dipoles in the fitted model (fit, export; default 1)")
+      ->type_name("N")->check(CLI::Range(1, FieldCalibration::kMaxDipoles))->group(common);
+  app.add_flag("--no-soft-iron", a.no_soft_iron, "do not fit the bench sensor's soft iron")->group(common);
+  app.add_option("--sigma-noise-uT", a.fit.sigma_noise_uT, "per-reading noise (default 0.61, LIS3MDL UHP)")
+      ->type_name("S")->check(kFinite)->group(common);
+  app.add_option("--sigma-pos-m", a.fit.sigma_pos_m, "rig position error (default 2e-4)")
+      ->type_name("S")->check(kFinite)->group(common);
+  app.add_option("--full-scale-uT", a.read.full_scale_uT,
+                 "readings at or above 99.5% of this are saturated (default 1600)")
+      ->type_name("F")->check(kFinite)->group(common);
+  app.add_flag("--json", a.json_out, "machine-readable output on stdout")->group(common);
+  app.add_flag("--quiet", a.quiet, "no progress on stderr")->group(common);
+  app.add_option("--folds", a.sel.folds, "folds of the cross-validation (default 5)")->type_name("K")->group(select);
+  app.add_option("--seed", a.sel.seed, "the folds' (and interp's queries') random seed (default 1)")
+      ->type_name("S")->group(select);
+  app.add_option("--counts", a.sel.dipole_counts, "dipole counts of the dipoleN models (default 1,2,3)")
+      ->type_name("LIST")->delimiter(',')->allow_extra_args(false)->group(select);
+  app.add_option("--plot", a.plot,
+                 "error per band, one line per model (matplotlib; .svg, .png\n"
+                 "or .pdf; the numbers beside it in FILE_bands.csv)")
+      ->type_name("FILE")->group(select);
+  app.add_option("-o,--output", a.output, "output blob (interp: also time the export of a blob to FILE)")
+      ->type_name("FILE")->group(exp);
+  app.add_option("--grid", a.grid_text,
+                 "always tabulate the residual on this grid (12x19x20 by\n"
+                 "default); --no-grid: dipoles only. Without either, the\n"
+                 "grid is kept only if 5-fold cross-validation shows that\n"
+                 "it lowers the 10-40 cm error (it does not when the\n"
+                 "dipoles already fit within the bench's noise)")
+      ->type_name("RxTxP")->group(exp);
+  app.add_flag("--no-grid", a.no_grid, "dipoles only, no residual grid")->group(exp);
+  app.add_option("--r-min", a.grid.r_min_m, "the grid's inner radius (default 0.05)")
+      ->type_name("M")->check(kFinite)->group(exp);
+  app.add_option("--r-max", a.grid.r_max_m, "the grid's outer radius (default 0.60)")
+      ->type_name("M")->check(kFinite)->group(exp);
+  app.add_option("--id", a.id, "calibration id written into the blob (default 0)")->type_name("N")->group(exp);
+  app.add_option("--queries", a.queries, "random queries in the points' shell (default 100000)")
+      ->type_name("N")->check(CLI::PositiveNumber)->group(interp);
+  app.add_flag("--raw", a.raw, "interpolate the raw field (as scipy would), not |p|^3 B")->group(interp);
+  app.add_option("--write-queries", a.write_queries, "write the queries (x_m,y_m,z_m) for an external check")
+      ->type_name("F")->group(interp);
+  app.add_option("--write-results", a.write_results,
+                 "write the interpolated values (bx_uT,by_uT,bz_uT; NaN outside)")
+      ->type_name("F")->group(interp);
 }
 
-double num(const std::string& s, const std::string& what) {
-  char* end = nullptr;
-  const double v = std::strtod(s.c_str(), &end);
-  if (end == s.c_str() || *end != '\0' || !std::isfinite(v)) die("bad value for " + what + ": '" + s + "'");
-  return v;
+bool same_file(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  return std::filesystem::equivalent(a, b, ec);
 }
 
-struct Args {
-  std::string command, input, output, plot, write_queries, write_results;
-  FitOptions fit;
-  BenchReadOptions read;
-  SelectionOptions sel;
-  GridSpec grid;
-  uint32_t id = 0;
-  int queries = 100000;
-  bool raw = false, json_out = false, quiet = false;
-  bool grid_explicit = false;
-};
-
+// Exits with 0 after --help, 2 on bad usage.
 Args parse(int argc, char** argv) {
+  CLI::App app{kDescription, "magstride-calib"};
+  app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  app.get_formatter()->column_width(22);
+  app.get_formatter()->label("Usage", "usage");
   Args a;
-  if (argc < 2) die("no command; see --help");
-  a.command = argv[1];
-  if (a.command == "-h" || a.command == "--help") {
-    std::fputs(kUsage, stdout);
-    std::exit(0);
+  add_options(app, a);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::Success& e) {  // --help
+    std::exit(app.exit(e));
+  } catch (const CLI::ParseError& e) {
+    die(std::string(e.what()) + " (see --help)");
   }
-  for (int i = 2; i < argc; ++i) {
-    const std::string s = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) die("missing value after " + s);
-      return argv[++i];
-    };
-    if (s == "-h" || s == "--help") {
-      std::fputs(kUsage, stdout);
-      std::exit(0);
-    } else if (s == "--dipoles") a.fit.dipoles = static_cast<int>(num(next(), s));
-    else if (s == "--no-soft-iron") a.fit.soft_iron = false;
-    else if (s == "--sigma-noise-uT") a.fit.sigma_noise_uT = num(next(), s);
-    else if (s == "--sigma-pos-m") a.fit.sigma_pos_m = num(next(), s);
-    else if (s == "--full-scale-uT") a.read.full_scale_uT = num(next(), s);
-    else if (s == "--json") a.json_out = true;
-    else if (s == "--quiet") a.quiet = true;
-    else if (s == "--folds") a.sel.folds = static_cast<int>(num(next(), s));
-    else if (s == "--seed") a.sel.seed = static_cast<uint64_t>(num(next(), s));
-    else if (s == "--counts") {
-      a.sel.dipole_counts.clear();
-      const std::string v = next();
-      size_t p = 0;
-      while (p <= v.size()) {
-        const size_t q = v.find(',', p);
-        a.sel.dipole_counts.push_back(static_cast<int>(num(v.substr(p, q == std::string::npos ? q : q - p), s)));
-        if (q == std::string::npos) break;
-        p = q + 1;
-      }
-    } else if (s == "--plot") a.plot = next();
-    else if (s == "-o" || s == "--output") a.output = next();
-    else if (s == "--grid") {
-      const std::string v = next();
-      if (std::sscanf(v.c_str(), "%dx%dx%d", &a.grid.n_r, &a.grid.n_theta, &a.grid.n_phi) != 3)
-        die("--grid wants RxTxP, e.g. 12x19x20");
-      a.grid_explicit = true;
-    } else if (s == "--no-grid") {
-      a.grid.enabled = false;
-      a.grid_explicit = true;
-    }
-    else if (s == "--r-min") a.grid.r_min_m = num(next(), s);
-    else if (s == "--r-max") a.grid.r_max_m = num(next(), s);
-    else if (s == "--id") a.id = static_cast<uint32_t>(num(next(), s));
-    else if (s == "--queries") a.queries = static_cast<int>(num(next(), s));
-    else if (s == "--raw") a.raw = true;
-    else if (s == "--write-queries") a.write_queries = next();
-    else if (s == "--write-results") a.write_results = next();
-    else if (!s.empty() && s[0] == '-') die("unknown option '" + s + "' (see --help)");
-    else if (a.input.empty()) a.input = s;
-    else die("unexpected argument '" + s + "'");
+  if (a.command.empty()) die("no command; see --help");
+  if (!a.grid_text.empty()) {
+    if (std::sscanf(a.grid_text.c_str(), "%dx%dx%d", &a.grid.n_r, &a.grid.n_theta, &a.grid.n_phi) != 3)
+      die("--grid wants RxTxP, e.g. 12x19x20");
+    a.grid_explicit = true;
   }
+  if (a.no_grid) {
+    a.grid.enabled = false;
+    a.grid_explicit = true;
+  }
+  if (!a.plot.empty() && !plot_format_ok(a.plot))
+    die("--plot " + a.plot + ": the format comes from the extension: .svg, .png or .pdf");
+  if (!a.plot.empty() && same_file(bands_csv_path(a.plot), a.input))
+    die("--plot " + a.plot + ": its numbers would go to " + bands_csv_path(a.plot) + ", the input");
+  if (a.no_soft_iron) a.fit.soft_iron = false;
   // The per-point rig term of the cross-validation uses the same options.
   a.fit.sigma_noise_uT = std::max(a.fit.sigma_noise_uT, 0.0);
   a.read.full_scale_uT *= 0.995;
-  if (a.fit.dipoles < 1 || a.fit.dipoles > FieldCalibration::kMaxDipoles)
-    die("--dipoles must be 1.." + std::to_string(FieldCalibration::kMaxDipoles));
   if (a.sel.folds < 2) die("--folds must be at least 2");
   a.sel.fit = a.fit;
   a.sel.grid = a.grid;
@@ -222,75 +226,17 @@ int cmd_fit(const Args& a) {
   return 0;
 }
 
-void write_plot(const std::string& path, const SelectionResult& r) {
-  // Log-scale error (%) against band centre (cm), one polyline per model.
-  const double W = 640, H = 400, L = 60, R = 150, T = 20, B = 50;
-  double lo = 1e9, hi = -1e9;
-  for (const auto& m : r.models)
-    for (const auto& b : m.bands)
-      if (b.n) {
-        lo = std::min({lo, b.rms_rel_pct, b.noise_floor_pct});
-        hi = std::max(hi, b.rms_rel_pct);
-      }
-  lo = std::pow(10.0, std::floor(std::log10(std::max(lo, 1e-3))));
-  hi = std::pow(10.0, std::ceil(std::log10(std::max(hi, lo * 10))));
-  const double x0 = r.models.front().bands.front().lo_m, x1 = r.models.front().bands.back().hi_m;
-  auto X = [&](double x) { return L + (W - L - R) * (x - x0) / (x1 - x0); };
-  auto Y = [&](double y) { return T + (H - T - B) * (1.0 - (std::log10(y) - std::log10(lo)) / (std::log10(hi) - std::log10(lo))); };
-  std::string svg = "<svg xmlns='http://www.w3.org/2000/svg' width='640' height='400' font-family='sans-serif' font-size='11'>\n";
-  svg += "<rect width='640' height='400' fill='white'/>\n";
-  for (double d = lo; d <= hi * 1.0001; d *= 10) {
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "<line x1='%g' x2='%g' y1='%g' y2='%g' stroke='#ddd'/><text x='%g' y='%g' text-anchor='end'>%g%%</text>\n",
-                  L, W - R, Y(d), Y(d), L - 4, Y(d) + 4, d);
-    svg += buf;
-  }
-  for (const auto& b : r.models.front().bands) {
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "<text x='%g' y='%g' text-anchor='middle'>%g</text>\n", X(b.lo_m), H - B + 15, b.lo_m * 100);
-    svg += buf;
-  }
-  svg += "<text x='300' y='390' text-anchor='middle'>distance from the magnet [cm] (band centres)</text>\n";
-  const char* colours[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"};
-  int k = 0;
-  auto line = [&](const std::string& name, const std::vector<std::pair<double, double>>& pts, const char* colour, bool dash) {
-    std::string d;
-    for (const auto& p : pts) {
-      char buf[64];
-      std::snprintf(buf, sizeof buf, "%s%g,%g", d.empty() ? "" : " ", X(p.first), Y(p.second));
-      d += buf;
-    }
-    char buf[400];
-    std::snprintf(buf, sizeof buf, "<polyline fill='none' stroke='%s' stroke-width='2'%s points='%s'/>\n<text x='%g' y='%g' fill='%s'>%s</text>\n",
-                  colour, dash ? " stroke-dasharray='4 3'" : "", d.c_str(), W - R + 8, T + 14.0 * (k + 1), colour, name.c_str());
-    svg += buf;
-  };
-  for (const auto& m : r.models) {
-    std::vector<std::pair<double, double>> pts;
-    for (const auto& b : m.bands)
-      if (b.n) pts.emplace_back(0.5 * (b.lo_m + b.hi_m), std::max(b.rms_rel_pct, lo));
-    line(m.model, pts, colours[k % 8], false);
-    ++k;
-  }
-  std::vector<std::pair<double, double>> fl;
-  for (const auto& b : r.models.front().bands)
-    if (b.n) fl.emplace_back(0.5 * (b.lo_m + b.hi_m), std::max(b.noise_floor_pct, lo));
-  line("noise floor", fl, "#000", true);
-  svg += "</svg>\n";
-  const std::string tmp = path + ".partial";
-  std::ofstream f(tmp);
-  f << svg;
-  f.close();
-  if (!f || std::rename(tmp.c_str(), path.c_str()) != 0) die("cannot write " + path);
-}
-
 int cmd_select(Args a) {
   const BenchSession s = load(a);
   std::vector<Eigen::Vector3d> truth;
   std::string err;
   if (read_bench_truth(a.input, s, truth, err)) a.sel.truth = &truth;
   const SelectionResult r = cross_validate(s.points, a.sel, a.quiet ? nullptr : stderr);
-  if (!a.plot.empty()) write_plot(a.plot, r);
+  if (!a.plot.empty()) {
+    const std::string title = std::to_string(a.sel.folds) + "-fold cross-validated error per distance band, " +
+                              std::to_string(s.points.size()) + " bench points";
+    if (!plot_bands(a.plot, title, r, err)) die("--plot: " + err);
+  }
   if (a.json_out) {
     json models = json::array();
     for (const auto& m : r.models) {

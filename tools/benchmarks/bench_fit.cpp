@@ -8,7 +8,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
+#include <string>
+
+#include <CLI/CLI.hpp>
 
 #include "common/relpose/relpose_fit.h"
 #include "tools/sim/magnetics.h"
@@ -51,12 +53,24 @@ SegmentBuffer<float> make_segment(const sim::CylinderMagnet& cyl, bool step4) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const bool once = argc > 1 && std::strcmp(argv[1], "--once") == 0;
-  const bool once_step4 = once && argc > 2 && std::strcmp(argv[2], "step4") == 0;
-  if ((argc > 1 && !once) || (once && argc > 2 && !once_step4) || argc > 3) {
-    std::puts("usage: magstride-bench-fit [--once [step4]]");
-    return argc > 1 && std::strcmp(argv[1], "--help") == 0 ? 0 : 2;
+  CLI::App app{"Cost of one T_c/C_c fit at the maximum segment length, float as on the MCU: wall time per fit\n"
+               "(best of 200) for both segment kinds, or one fit for callgrind (--once).",
+               "magstride-bench-fit"};
+  bool once = false;
+  std::string kind;
+  CLI::Option* once_opt = app.add_flag("--once", once, "run one fit only (for valgrind --tool=callgrind)");
+  app.add_option("kind", kind, "with --once: step4 for the sensor-moving segment (default the step-3 one)")
+      ->check(CLI::IsMember({"step4"}))
+      ->needs(once_opt);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::Success& e) {  // --help
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "magstride-bench-fit: %s (see --help)\n", e.what());
+    return 2;
   }
+  const bool once_step4 = kind == "step4";
   sim::CylinderMagnet cyl;
   cyl.build();
   const RelPoseFit<float> fit(RelPoseFitConfig<float>(),

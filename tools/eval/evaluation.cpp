@@ -1,17 +1,24 @@
 #include "tools/eval/evaluation.h"
 
-#include "tools/sim/params_file.h"
-
 #include <algorithm>
 #include <filesystem>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <limits>
 #include <stdexcept>
 
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include "common/nav/earth.h"
 #include "common/pipeline/pipeline_defaults.h"
-#include "tools/sim/params_file.h"
+#include "common/pipeline/settings.h"
+#include "tools/common/params_file.h"
 
 namespace magstride::eval {
 
@@ -39,12 +46,7 @@ void note_issue(EvalResult& out, int foot, size_t row, const char* kind) {
 }
 
 template <typename T>
-void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg_d,
-                    const std::vector<uint8_t>& zv_labels, EvalResult& out) {
-  PipelineConfig<T> cfg = cast_config<T>(cfg_d);
-  long seg_start = -1;
-  NavPipeline<T> nav(cfg);
-  const size_t n = rec.rows;
+void allocate_tracks(const PipelineConfig<T>& cfg, size_t n, EvalResult& out) {
   for (int f = 0; f < kFootCount; ++f) {
     auto& tr = out.feet[f];
     tr.present = cfg.foot_present[f];
@@ -54,37 +56,123 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
     tr.stance.assign(n, 0);
     tr.still.assign(n, 0);
   }
-  // Outputs lag the inputs by the navigator's delay (FootNavigator::delay:
-  // the detector's look-ahead, the clip repair's when on);
-  // each output is stored at the index of the sample it is about, and rows no
-  // output covered (samples the screen dropped, the last look-ahead) carry
-  // the previous estimate forward.
-  std::vector<size_t> pushed[kFootCount];
+}
+
+// Recording row k as the pipeline's input (the still overrides aside).
+template <typename T>
+void set_sensor_input(const rec::Recording& rec, size_t k, const PipelineConfig<T>& cfg, PipelineInput<T>& in) {
+  in.time_us = rec.time_us[k];
+  for (int f = 0; f < kFootCount; ++f) {
+    if (!cfg.foot_present[f]) continue;
+    in.imu[f].time_us = rec.time_us[k];
+    in.imu[f].accel_b_mps2 = rec.feet[f].accel_mps2[k].template cast<T>();
+    in.imu[f].gyro_b_radps = rec.feet[f].gyro_radps[k].template cast<T>();
+  }
+  // A missing magnetometer sample is `nan` in the format: no reading, not a
+  // bad one. A present one goes through the pipeline's screen.
+  in.mag_valid = rec.feet[1].has_mag && !rec.feet[1].mag_uT[k].hasNaN();
+  if (in.mag_valid) in.mag_uT = rec.feet[1].mag_uT[k].template cast<T>();
+  in.mag_age_us = in.mag_valid ? rec::mag_age_us(rec, k) : 0;
+}
+
+// The recording row an output is about: `pushed` holds the rows the screen
+// took, the output lags them by the navigator's delay.
+size_t lagged_row(const std::vector<size_t>& pushed, size_t delay) { return pushed[pushed.size() - 1 - delay]; }
+
+template <typename T>
+FitRecord fit_record(const RelPoseFitResult<T>& fit, long index, long segment_start, bool applied) {
+  FitRecord fr;
+  fr.index = index;
+  fr.segment_start = segment_start;
+  fr.status = int(fit.status);
+  fr.applied = applied;
+  fr.T_c_m = fit.T_c_m.template cast<double>();
+  fr.rot_c_rad = fit.rot_c_rad.template cast<double>();
+  fr.pivot_m = fit.pivot_n_m.template cast<double>();
+  fr.kind = int(fit.kind);
+  fr.rms_uT = double(fit.rms_uT);
+  fr.used = fit.used_samples;
+  return fr;
+}
+
+// Each foot's output stored at the row it is about.
+template <typename T>
+void store_outputs(const NavPipeline<T>& nav, const PipelineOutput<T>& o, const std::vector<size_t> pushed[],
+                   std::vector<uint8_t> filled[], EvalResult& out) {
+  for (int f = 0; f < kFootCount; ++f) {
+    if (!out.feet[f].present) continue;
+    const auto& fo = o.foot[f];
+    if (!fo.valid) continue;
+    const size_t idx = lagged_row(pushed[f], size_t(nav.foot(f).delay()));
+    auto& tr = out.feet[f];
+    tr.pos_nav_m[idx] = fo.state.pos_n_m.template cast<double>();
+    const Eigen::Matrix3d C = fo.state.q_nav_from_body.template cast<double>().toRotationMatrix();
+    tr.yaw_nav_rad[idx] = std::atan2(C(1, 0), C(0, 0));
+    tr.stance[idx] = fo.in_stance ? 1 : 0;
+    tr.still[idx] = fo.still ? 1 : 0;
+    filled[f][idx] = 1;
+    if (fo.aligned && tr.align_index < 0) tr.align_index = long(idx);
+    if (f == kRightFoot && out.merge_index < 0 && nav.corrector().merged()) out.merge_index = long(idx);
+  }
+}
+
+// Rows no output covered (samples the screen dropped, the last look-ahead)
+// carry the previous estimate forward.
+void carry_forward(const std::vector<uint8_t> filled[], EvalResult& out) {
+  for (int f = 0; f < kFootCount; ++f) {
+    auto& tr = out.feet[f];
+    if (!tr.present) continue;
+    for (size_t k = 1; k < filled[f].size(); ++k) {
+      if (filled[f][k]) continue;
+      tr.pos_nav_m[k] = tr.pos_nav_m[k - 1];
+      tr.yaw_nav_rad[k] = tr.yaw_nav_rad[k - 1];
+      tr.stance[k] = tr.stance[k - 1];
+      tr.still[k] = tr.still[k - 1];
+    }
+  }
+}
+
+template <typename T>
+void collect_counters(const NavPipeline<T>& nav, EvalResult& out) {
+  out.fits = nav.corrector().counters();
+  for (int f = 0; f < kFootCount; ++f) {
+    if (!out.feet[f].present) continue;
+    out.feet[f].counters = nav.foot(f).counters();
+    // Rows dropped for their time are the screen's now (repeated and
+    // backwards stamps); the navigator's own check stays behind it.
+    out.feet[f].counters.zero_dt += nav.screen(f).counters().repeated_time;
+    out.feet[f].counters.negative_dt += nav.screen(f).counters().time_backwards;
+    out.feet[f].counters.samples += nav.screen(f).counters().dropped();
+    out.feet[f].gyro_clip = nav.foot(f).gyro_clip_counters();
+    out.feet[f].accel_clip = nav.foot(f).accel_clip_counters();
+  }
+}
+
+// Every row goes to the pipeline, whose sample screen decides (one rule for
+// every input). Outputs lag the inputs by the navigator's delay
+// (FootNavigator::delay: the detector's look-ahead, the clip repair's when
+// on); each is stored at the index of the sample it is about.
+template <typename T>
+void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg_d,
+                    const std::vector<uint8_t>& zv_labels, EvalResult& out) {
+  const PipelineConfig<T> cfg = cast_config<T>(cfg_d);
+  NavPipeline<T> nav(cfg);
+  const size_t n = rec.rows;
+  allocate_tracks(cfg, n, out);
+  long seg_start = -1;
+  std::vector<size_t> pushed[kFootCount];  // a row the screen drops is taken back out
   std::vector<uint8_t> filled[kFootCount];
   for (int f = 0; f < kFootCount; ++f) filled[f].assign(n, 0);
   PipelineInput<T> in;
   for (size_t k = 0; k < n; ++k) {
-    in.time_us = rec.time_us[k];
-    for (int f = 0; f < kFootCount; ++f) {
-      if (!cfg.foot_present[f]) continue;
-      in.imu[f].time_us = rec.time_us[k];
-      in.imu[f].accel_b_mps2 = rec.feet[f].accel_mps2[k].template cast<T>();
-      in.imu[f].gyro_b_radps = rec.feet[f].gyro_radps[k].template cast<T>();
-    }
-    // A missing magnetometer sample is `nan` in the format: no reading, not
-    // a bad one. A present one goes through the pipeline's screen.
-    in.mag_valid = rec.feet[1].has_mag && !rec.feet[1].mag_uT[k].hasNaN();
-    if (in.mag_valid) in.mag_uT = rec.feet[1].mag_uT[k].template cast<T>();
-    in.mag_age_us = in.mag_valid ? rec::mag_age_us(rec, k) : 0;
-    // Every row goes to the pipeline, whose sample screen decides (one rule
-    // for every input); a row it drops is taken back out of `pushed`.
+    set_sensor_input(rec, k, cfg, in);
     for (int f = 0; f < kFootCount; ++f) {
       if (!cfg.foot_present[f]) continue;
       pushed[f].push_back(k);
       const size_t d = size_t(nav.foot(f).delay());
       in.still_override[f] = -1;
       if (!zv_labels.empty() && pushed[f].size() > d)
-        in.still_override[f] = int8_t(zv_labels[pushed[f][pushed[f].size() - 1 - d]] ? 1 : 0);
+        in.still_override[f] = int8_t(zv_labels[lagged_row(pushed[f], d)] ? 1 : 0);
     }
     const uint32_t applied_before = nav.corrector().counters().applied;
     const PipelineOutput<T> o = nav.step(in);
@@ -96,62 +184,17 @@ void run_navigation(const rec::Recording& rec, const PipelineConfig<double>& cfg
       if (o.numeric_reset[f]) note_issue(out, f, k, "numeric_reset");
     }
     if (o.mag_rejected) note_issue(out, kRightFoot, k, "mag_rejected");
-    if (o.foot[kRightFoot].valid && o.foot[kRightFoot].event == StanceEvent::kStanceStart && !pushed[kRightFoot].empty())
-      seg_start = long(pushed[kRightFoot][pushed[kRightFoot].size() - 1 - size_t(nav.foot(kRightFoot).delay())]);
-    if (o.fit_ran && !pushed[kRightFoot].empty()) {
-      FitRecord fr;
-      fr.index = long(pushed[kRightFoot][pushed[kRightFoot].size() - 1 - size_t(nav.foot(kRightFoot).delay())]);
-      fr.segment_start = seg_start;
-      fr.status = int(o.fit.status);
-      fr.applied = nav.corrector().counters().applied > applied_before;
-      fr.T_c_m = o.fit.T_c_m.template cast<double>();
-      fr.rot_c_rad = o.fit.rot_c_rad.template cast<double>();
-      fr.pivot_m = o.fit.pivot_n_m.template cast<double>();
-      fr.kind = int(o.fit.kind);
-      fr.rms_uT = double(o.fit.rms_uT);
-      fr.used = o.fit.used_samples;
-      out.fit_log.push_back(fr);
-    }
-    for (int f = 0; f < kFootCount; ++f) {
-      if (!cfg.foot_present[f]) continue;
-      const auto& fo = o.foot[f];
-      if (!fo.valid) continue;
-      const size_t d = size_t(nav.foot(f).delay());
-      const size_t idx = pushed[f][pushed[f].size() - 1 - d];
-      auto& tr = out.feet[f];
-      tr.pos_nav_m[idx] = fo.state.pos_n_m.template cast<double>();
-      const Eigen::Matrix3d C = fo.state.q_nav_from_body.template cast<double>().toRotationMatrix();
-      tr.yaw_nav_rad[idx] = std::atan2(C(1, 0), C(0, 0));
-      tr.stance[idx] = fo.in_stance ? 1 : 0;
-      tr.still[idx] = fo.still ? 1 : 0;
-      filled[f][idx] = 1;
-      if (fo.aligned && tr.align_index < 0) tr.align_index = long(idx);
-      if (f == kRightFoot && out.merge_index < 0 && nav.corrector().merged()) out.merge_index = long(idx);
-    }
+    const size_t right_delay = size_t(nav.foot(kRightFoot).delay());
+    const bool right_stance_start = o.foot[kRightFoot].valid && o.foot[kRightFoot].event == StanceEvent::kStanceStart;
+    if (right_stance_start && !pushed[kRightFoot].empty())
+      seg_start = long(lagged_row(pushed[kRightFoot], right_delay));
+    if (o.fit_ran && !pushed[kRightFoot].empty())
+      out.fit_log.push_back(fit_record(o.fit, long(lagged_row(pushed[kRightFoot], right_delay)), seg_start,
+                                       nav.corrector().counters().applied > applied_before));
+    store_outputs(nav, o, pushed, filled, out);
   }
-  out.fits = nav.corrector().counters();
-  for (int f = 0; f < kFootCount; ++f) {
-    if (!cfg.foot_present[f]) continue;
-    auto& tr = out.feet[f];
-    for (size_t k = 1; k < n; ++k) {
-      if (filled[f][k]) continue;
-      tr.pos_nav_m[k] = tr.pos_nav_m[k - 1];
-      tr.yaw_nav_rad[k] = tr.yaw_nav_rad[k - 1];
-      tr.stance[k] = tr.stance[k - 1];
-      tr.still[k] = tr.still[k - 1];
-    }
-  }
-  for (int f = 0; f < kFootCount; ++f)
-    if (cfg.foot_present[f]) {
-      out.feet[f].counters = nav.foot(f).counters();
-      // Rows dropped for their time are the screen's now (repeated and
-      // backwards stamps); the navigator's own check stays behind it.
-      out.feet[f].counters.zero_dt += nav.screen(f).counters().repeated_time;
-      out.feet[f].counters.negative_dt += nav.screen(f).counters().time_backwards;
-      out.feet[f].counters.samples += nav.screen(f).counters().dropped();
-      out.feet[f].gyro_clip = nav.foot(f).gyro_clip_counters();
-      out.feet[f].accel_clip = nav.foot(f).accel_clip_counters();
-    }
+  carry_forward(filled, out);
+  collect_counters(nav, out);
 }
 
 double heading_of_body_x(const Eigen::Quaterniond& q) {
@@ -271,69 +314,150 @@ json stats_json(const ErrorStats& s, double distance) {
 }  // namespace
 
 namespace {
-// Every tunable the evaluation exposes, with where it lands in the config.
-double* param_slot(FootNavConfig<double>& f, const std::string& name) {
-  auto& n = f.noise;
-  if (name == "accel_noise") return &n.accel_noise_mps2_rthz;
-  if (name == "gyro_noise") return &n.gyro_noise_radps_rthz;
-  if (name == "accel_bias_rw") return &n.accel_bias_rw_mps3_rthz;
-  if (name == "gyro_bias_rw") return &n.gyro_bias_rw_radps2_rthz;
-  if (name == "zupt_sigma") return &n.zupt_sigma_mps;
-  if (name == "zaru_sigma") return &n.zaru_sigma_radps;
-  if (name == "init_tilt_sigma") return &n.init_tilt_sigma_rad;
-  if (name == "init_accel_bias_sigma") return &n.init_accel_bias_sigma_mps2;
-  if (name == "init_gyro_bias_sigma") return &n.init_gyro_bias_sigma_radps;
-  if (name == "sigma_accel") return &f.detector.sigma_accel_mps2;
-  if (name == "sigma_gyro") return &f.detector.sigma_gyro_radps;
-  if (name == "align_gyro_sd_max") return &f.align_gyro_sd_max_radps;
-  if (name == "adapt_margin") return &f.detector.adapt_margin;
-  if (name == "adapt_max") return &f.detector.adapt_max_threshold;
-  if (name == "forefoot_lever_x") return &f.forefoot_lever_b_m.x();
-  if (name == "forefoot_lever_y") return &f.forefoot_lever_b_m.y();
-  if (name == "forefoot_lever_z") return &f.forefoot_lever_b_m.z();
-  if (name == "rocker_flat_rate") return &f.rocker_flat_rate_radps;
-  if (name == "gyro_clip") return &f.clip.gyro_radps;
-  if (name == "accel_clip_x") return &f.clip.accel_mps2.x();
-  if (name == "accel_clip_y") return &f.clip.accel_mps2.y();
-  if (name == "accel_clip_z") return &f.clip.accel_mps2.z();
-  return nullptr;
+// What a value `s` does not take must be, for a message.
+std::string range_words(const Setting& s) {
+  if (s.range_words != nullptr) return std::string("must be ") + s.range_words;
+  if (s.kind == SettingKind::kFlag) return "must be 0 or 1";
+  char b[128];
+  std::snprintf(b, sizeof b, "must be %s in %c%g, %g]", s.kind == SettingKind::kInteger ? "an integer" : "a number",
+                s.above_min ? '(' : '[', s.min, s.max);
+  return b;
 }
 }  // namespace
 
 const std::vector<std::string>& param_names() {
-  static const std::vector<std::string> names = {
-      "accel_noise", "gyro_noise", "accel_bias_rw", "gyro_bias_rw", "zupt_sigma", "zaru_sigma",
-      "init_tilt_sigma", "init_accel_bias_sigma", "init_gyro_bias_sigma", "sigma_accel",
-      "sigma_gyro", "min_stance_s", "zaru", "centered", "fit_delay_samples", "search_delay_factor", "fit_variant",
-      "align_gyro_sd_max", "align_s", "gravity", "adaptive", "adapt_margin", "adapt_max", "adapt_block_s", "adapt_blocks", "window_s", "fast_window_s",
-      "step4", "both_feet", "patent_step4_yaw", "share_heading", "track_yaw", "still_ambient_turns", "donning_from_truth",
-      "forefoot_lever_x", "forefoot_lever_y", "forefoot_lever_z", "rocker", "rocker_flat_rate", "gyro_clip",
-      "gyro_clip_max_run_s", "accel_clip_x", "accel_clip_y", "accel_clip_z", "accel_full_scale",
-      "gyro_full_scale", "mag_full_scale", "max_step_s"};
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> n;
+    for (int i = 0; i < setting_count(); ++i)
+      if (setting_at(i).set_by == nullptr) n.emplace_back(setting_at(i).name);
+    return n;
+  }();
   return names;
 }
 
 bool is_known_param(const std::string& name) {
-  for (const auto& n : param_names())
-    if (n == name) return true;
-  return false;
+  const Setting* s = find_setting(name.c_str());
+  return s != nullptr && s->set_by == nullptr;
 }
 
 bool param_value_ok(const std::string& name, double value, std::string& why) {
-  if (name == "gyro_clip" && !(value >= 0)) {
-    why = "must be 0 (off) or a positive rate";
+  const Setting* s = find_setting(name.c_str());
+  if (s == nullptr) {
+    why = "is no setting";
     return false;
   }
-  if (name.rfind("accel_clip_", 0) == 0 && !(value >= 0)) {
-    why = "must be 0 (off) or a positive specific force";
+  if (setting_value_ok(*s, value)) return true;
+  why = range_words(*s);
+  return false;
+}
+
+bool check_param(const std::string& name, double value, std::string& error) {
+  const Setting* s = find_setting(name.c_str());
+  if (s == nullptr) {
+    error = "unknown parameter '" + name + "' (magstride-eval --list-settings lists them)";
     return false;
   }
-  if ((name == "gyro_clip_max_run_s" || name.find("full_scale") != std::string::npos || name == "max_step_s") &&
-      !(value > 0)) {
-    why = "must be positive";
+  if (s->set_by != nullptr) {
+    error = name + " is not set this way: " + s->set_by + " sets it";
+    return false;
+  }
+  std::string why;
+  if (!param_value_ok(name, value, why)) {
+    char got[48];
+    std::snprintf(got, sizeof got, ", got %.17g", value);
+    error = name + " " + why + got;
     return false;
   }
   return true;
+}
+
+namespace {
+// The shortest text that reads back as v.
+std::string number_text(double v) {
+  char b[32];
+  for (int digits = 6; digits <= 17; ++digits) {
+    std::snprintf(b, sizeof b, "%.*g", digits, v);
+    if (std::strtod(b, nullptr) == v) break;
+  }
+  return b;
+}
+
+std::string default_text(const Setting& s) {
+  return s.default_words != nullptr ? std::string(s.default_words) : number_text(s.default_value);
+}
+
+// Six digits: a bound needs no more to be read.
+std::string range_text(const Setting& s) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%c%g, %g]", s.above_min ? '(' : '[', s.min, s.max);
+  return b;
+}
+
+std::string help_text(const Setting& s) {
+  std::string h = s.help;
+  if (s.set_by != nullptr) h += std::string(" [set by ") + s.set_by + ", not --set]";
+  return h;
+}
+
+// `text` in lines of at most `width` characters, broken at spaces, each
+// after the first indented by `indent`.
+std::string wrapped(const std::string& text, size_t width, size_t indent) {
+  std::string out, line;
+  size_t pos = 0;
+  while (pos < text.size()) {
+    size_t end = text.find(' ', pos);
+    if (end == std::string::npos) end = text.size();
+    const std::string word = text.substr(pos, end - pos);
+    if (!line.empty() && line.size() + 1 + word.size() > width) {
+      out += line + "\n" + std::string(indent, ' ');
+      line.clear();
+    }
+    line += (line.empty() ? "" : " ") + word;
+    pos = end + 1;
+  }
+  return out + line;
+}
+}  // namespace
+
+std::string settings_table_text() {
+  size_t w[5] = {4, 4, 7, 5, 5};  // name, unit, default, range, where
+  for (int i = 0; i < setting_count(); ++i) {
+    const Setting& s = setting_at(i);
+    const std::string cells[5] = {s.name, s.unit, default_text(s), range_text(s), setting_scope_name(s.where)};
+    for (int c = 0; c < 5; ++c) w[c] = std::max(w[c], cells[c].size());
+  }
+  auto row = [&](const std::string (&cells)[5], const std::string& help) {
+    std::string r;
+    for (int c = 0; c < 5; ++c) r += cells[c] + std::string(w[c] + 2 - cells[c].size(), ' ');
+    return r + wrapped(help, 64, r.size()) + "\n";
+  };
+  const std::string head[5] = {"name", "unit", "default", "range", "where"};
+  std::string out = row(head, "help");
+  for (int i = 0; i < setting_count(); ++i) {
+    const Setting& s = setting_at(i);
+    const std::string cells[5] = {s.name, *s.unit ? s.unit : "-", default_text(s), range_text(s),
+                                  setting_scope_name(s.where)};
+    out += row(cells, help_text(s));
+  }
+  return out;
+}
+
+std::string settings_help_text() {
+  std::string out;
+  int scope = -1;
+  for (int i = 0; i < setting_count(); ++i) {
+    const Setting& s = setting_at(i);
+    if (s.set_by != nullptr) continue;
+    if (static_cast<int>(s.where) != scope) {
+      scope = static_cast<int>(s.where);
+      out += std::string("  ") + setting_scope_name(s.where) + ":\n";
+    }
+    std::string name = std::string("    ") + s.name;
+    name += std::string(name.size() < 30 ? 30 - name.size() : 1, ' ');
+    std::string unit = *s.unit ? std::string(" [") + s.unit + "]" : std::string();
+    out += name + wrapped(help_text(s) + unit, 48, 30) + "\n";
+  }
+  return out;
 }
 
 PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
@@ -341,74 +465,22 @@ PipelineConfig<double> default_config(const EvalOptions& opt, double rate_hz) {
   for (auto& f : cfg.foot) {
     f.detector.kind = opt.detector;
     if (opt.window > 0) f.detector.window = opt.window;
-    switch (opt.detector) {
-      case DetectorKind::kShoe: break;  // default_pipeline_config's
-      case DetectorKind::kAred: f.detector.threshold = 0.05; break;   // (rad/s)^2
-      case DetectorKind::kAmvd: f.detector.threshold = 0.05; break;   // (m/s^2)^2
-    }
+    // ARED's statistic is in (rad/s)^2, AMVD's in (m/s^2)^2; SHOE keeps
+    // the table's default.
+    if (opt.detector != DetectorKind::kShoe) f.detector.threshold = 0.05;
     if (opt.threshold > 0) f.detector.threshold = opt.threshold;
-    bool rocker = true;  // the forefoot lever from the sidecar, a .nav or --set
-    for (const auto& [name, value] : opt.params) {
-      if (name == "min_stance_s") {
-        f.stance.min_stance_us = int64_t(std::llround(value * 1e6));
-      } else if (name == "gravity") {
-        f.strapdown.gravity_mps2 = value;
-        f.detector.gravity_mps2 = value;
-      } else if (name == "align_s") {
-        f.align_us = int64_t(std::llround(value * 1e6));
-      } else if (name == "adaptive") {
-        f.detector.adaptive = value != 0.0;
-      } else if (name == "adapt_block_s") {
-        f.detector.adapt_block_us = int64_t(std::llround(value * 1e6));
-      } else if (name == "window_s") {
-        f.detector.window = detector_window_samples(value, rate_hz);
-      } else if (name == "fast_window_s") {
-        const long w = std::lround(value * rate_hz);
-        f.detector.fast_window = value <= 0.0 ? 0 : static_cast<int>(w > 31 ? 31 : w);
-      } else if (name == "adapt_blocks") {
-        f.detector.adapt_blocks = static_cast<int>(value);
-      } else if (name == "zaru") {
-        f.zero_rate_update = value != 0.0;
-      } else if (name == "centered") {
-        f.detector_centered = value != 0.0;
-      } else if (name == "fit_delay_samples") {
-        cfg.relpose.apply_delay_samples = static_cast<int>(value);
-      } else if (name == "search_delay_factor") {
-        cfg.relpose.search_delay_factor = static_cast<int>(value);
-      } else if (name == "patent_step4_yaw") {
-        cfg.relpose.patent_step4_yaw = value != 0.0;
-      } else if (name == "track_yaw") {
-        cfg.relpose.fit.track_turns_about_vertical = value != 0.0;
-      } else if (name == "still_ambient_turns") {
-        cfg.relpose.fit.still_sensor_turns = value != 0.0;
-      } else if (name == "donning_from_truth") {
-        // Applied in evaluate(): it needs the recording's truth.
-      } else if (name == "share_heading") {
-        cfg.relpose.patent_share_heading = value != 0.0;
-      } else if (name == "both_feet") {
-        cfg.relpose.fused_both_feet = value != 0.0;
-      } else if (name == "step4") {
-        cfg.relpose.sensor_swing_fits = value != 0.0;
-      } else if (name == "fit_variant") {
-        cfg.relpose.fit.variant = value != 0.0 ? FitVariant::kGeomagneticResidual : FitVariant::kFieldMatching;
-      } else if (name == "gyro_clip_max_run_s") {
-        f.clip.max_run = clip_run_samples(value, rate_hz);
-      } else if (name == "accel_full_scale") {
-        for (auto& sc : cfg.screen) sc.accel_full_scale_mps2 = value;
-      } else if (name == "gyro_full_scale") {
-        for (auto& sc : cfg.screen) sc.gyro_full_scale_radps = value;
-      } else if (name == "mag_full_scale") {
-        for (auto& sc : cfg.screen) sc.mag_full_scale_uT = value;
-      } else if (name == "max_step_s") {
-        for (auto& sc : cfg.screen) sc.max_step_us = int64_t(std::llround(value * 1e6));
-      } else if (name == "rocker") {
-        rocker = value != 0.0;
-      } else if (double* slot = param_slot(f, name)) {
-        *slot = value;
-      }
-    }
-    if (!rocker) f.forefoot_lever_b_m.setZero();
   }
+  bool rocker = true;  // the forefoot lever from the sidecar, a .nav or --set
+  for (const auto& [name, value] : opt.params) {
+    const Setting* s = find_setting(name.c_str());
+    if (s == nullptr) continue;  // refused where it was read (check_param)
+    if (name == "rocker") rocker = value != 0.0;
+    // Nothing for the evaluation's own: rocker (below), donning_from_truth
+    // (evaluate(): it needs the truth).
+    set_setting(*s, cfg, value, rate_hz);
+  }
+  if (!rocker)
+    for (auto& f : cfg.foot) f.forefoot_lever_b_m.setZero();
   cfg.relpose.mode = opt.mode;
   return cfg;
 }
@@ -482,6 +554,37 @@ bool read_zv_labels(const std::string& path, const std::string& column, std::vec
   return true;
 }
 
+namespace {
+// The line of a .nav that sets `key` (the last one: the value in effect),
+// for a message; 0 if none.
+int line_of_key(const std::string& path, const std::string& key) {
+  std::ifstream in(path);
+  std::string line;
+  int n = 0, found = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    const auto eq = line.find('=');
+    const auto hash = line.find('#');
+    if (eq == std::string::npos || (hash != std::string::npos && hash < eq)) continue;
+    const auto b = line.find_first_not_of(" \t");
+    const auto e = line.find_last_not_of(" \t", eq - 1);
+    if (b != std::string::npos && e != std::string::npos && b <= e && line.compare(b, e - b + 1, key) == 0) found = n;
+  }
+  return found;
+}
+
+// One .nav entry checked through the settings table: false with why.
+bool nav_entry(const std::string& key, const std::string& text, double& value, std::string& why) {
+  char* end = nullptr;
+  value = std::strtod(text.c_str(), &end);
+  if (end == text.c_str() || *end != '\0' || !std::isfinite(value)) {
+    why = "parameter '" + key + "' is not a number: " + text;
+    return false;
+  }
+  return check_param(key, value, why);
+}
+}  // namespace
+
 bool find_sensor_params(const std::string& dir, const std::string& model, std::string& path,
                         std::vector<std::pair<std::string, double>>& params, std::string& error) {
   path.clear();
@@ -497,33 +600,22 @@ bool find_sensor_params(const std::string& dir, const std::string& model, std::s
   }
   std::sort(files.begin(), files.end());
   for (const auto& f : files) {
-    sim::ParamsFile pf;
+    ParamsFile pf;
     if (!pf.load(f, error)) return false;
     if (!pf.has("sensor_match")) {
       error = f + ": no 'sensor_match = TEXT' line";
       return false;
     }
     if (model.find(pf.text("sensor_match")) == std::string::npos) continue;
-    for (const auto& kv : pf.values()) {
-      const std::string& k = kv.first;
-      if (k == "sensor_match") continue;
-      if (!is_known_param(k)) {
-        error = f + ": unknown parameter '" + k + "' (magstride-eval --help lists them)";
-        return false;
-      }
-      double value;
-      try {
-        value = pf.number(k);  // its error names the file, the key and the value
-      } catch (const std::exception& e) {
-        error = e.what();
-        return false;
-      }
+    for (const auto& [key, text] : pf.values()) {
+      if (key == "sensor_match") continue;
+      double value = 0;
       std::string why;
-      if (!param_value_ok(k, value, why)) {
-        error = f + ": " + k + " " + why;
+      if (!nav_entry(key, text, value, why)) {
+        error = f + ": " + why + " (line " + std::to_string(line_of_key(f, key)) + ")";
         return false;
       }
-      params.emplace_back(k, value);
+      params.emplace_back(key, value);
     }
     path = f;
     return true;
@@ -531,13 +623,16 @@ bool find_sensor_params(const std::string& dir, const std::string& model, std::s
   return true;
 }
 
-bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& out, std::string& error) {
-  out = EvalResult();
-  // Per-sensor parameter set first, the caller's overrides after it.
-  // The boot's geometry from the sidecar before both (the rocker ZUPT's
-  // forefoot lever: the boot's design value, not the walk's truth).
-  EvalOptions opt = opt_in;
-  std::string sensor_params_path;
+namespace {
+
+constexpr const char* kFootName[kFootCount] = {"left", "right"};
+
+// The options as run. Per-sensor parameter set first, the caller's overrides
+// after it. The boot's geometry from the sidecar before both (the rocker
+// ZUPT's forefoot lever: the boot's design value, not the walk's truth).
+bool effective_options(const rec::Recording& rec, const EvalOptions& opt_in, EvalOptions& opt,
+                       std::string& sensor_params_path, std::string& error) {
+  opt = opt_in;
   std::vector<std::pair<std::string, double>> sp;
   if (!recording_params(rec, opt.sensor_params_dir, sp, sensor_params_path, error)) return false;
   sp.insert(sp.end(), opt.params.begin(), opt.params.end());
@@ -547,56 +642,114 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
             std::to_string(rec.rows) + " rows";
     return false;
   }
+  return true;
+}
+
+// The feet's relative pose at the start (both stand still) from the truth, as
+// classical navigation is scored with each foot's own truth heading: the
+// like-for-like comparison. On the device nothing gives it; the donning guess
+// (side by side, parallel) is the default.
+bool donning_pose_from_truth(const rec::Recording& rec, PipelineConfig<double>& cfg, std::string& error) {
+  const auto& L = rec.feet[0];
+  const auto& R = rec.feet[1];
+  if (!L.has_truth_att || !R.has_truth_att) {
+    error = rec.path + ": donning_from_truth needs both feet's truth poses";
+    return false;
+  }
+  const double hR = heading_of_body_x(R.gt_q_world_from_body[0]);
+  const double hL = heading_of_body_x(L.gt_q_world_from_body[0]);
+  cfg.relpose.initial_offset_m =
+      Eigen::AngleAxisd(-hR, Vector3d::UnitZ()).toRotationMatrix() * (L.gt_pos_m[0] - R.gt_pos_m[0]);
+  cfg.relpose.initial_relative_yaw_rad = std::remainder(hL - hR, 2.0 * M_PI);
+  // As certain as the right foot's own start (its filter's initial sigmas):
+  // the fits' yaw is then shared evenly from the first on. With 5 mm / 5 mrad
+  // the first fit's yaw went to the magnet foot alone and its error stayed in
+  // the pair's heading (chain body 0.249 m against 0.228 m with these).
+  cfg.relpose.initial_pos_sigma_m = cfg.foot[1].noise.init_pos_sigma_m;
+  cfg.relpose.initial_yaw_sigma_rad = cfg.foot[1].noise.init_yaw_sigma_rad;
+  return true;
+}
+
+// The magnet correction's configuration: its geometry from the sidecar, the
+// start's relative pose from the truth when donning_from_truth is set.
+bool configure_correction(const rec::Recording& rec, const EvalOptions& opt, PipelineConfig<double>& cfg,
+                          std::string& error) {
+  if (!rec.two_feet || !rec.feet[1].has_mag) {
+    error = rec.path + ": the magnet correction needs both feet and the magnetometer (a two-foot recording)";
+    return false;
+  }
+  if (!rec.has_sidecar || !relpose_geometry_from_sidecar(rec.sidecar, cfg.relpose, error)) {
+    if (error.empty()) error = rec.path + ": no sidecar with the magnet geometry";
+    return false;
+  }
+  bool donning_from_truth = false;
+  for (const auto& kv : opt.params)
+    donning_from_truth = donning_from_truth || (kv.first == "donning_from_truth" && kv.second != 0.0);
+  return !donning_from_truth || donning_pose_from_truth(rec, cfg, error);
+}
+
+// The navigation's configuration for the recording's rate and feet.
+bool pipeline_config(const rec::Recording& rec, const EvalOptions& opt, PipelineConfig<double>& cfg,
+                     double& rate_hz, std::string& error) {
   const double dt = median_dt_s(rec.time_us);
   if (dt <= 0) {
     error = rec.path + ": timestamps never increase";
     return false;
   }
-  out.rate_hz = 1.0 / dt;
-  PipelineConfig<double> cfg = default_config(opt, out.rate_hz);
+  rate_hz = 1.0 / dt;
+  cfg = default_config(opt, rate_hz);
   for (int f = 0; f < kFootCount; ++f) cfg.foot_present[f] = rec.feet[f].present;
-  if (opt.mode != CorrectionMode::kClassical) {
-    if (!rec.two_feet || !rec.feet[1].has_mag) {
-      error = rec.path + ": the magnet correction needs both feet and the magnetometer (a two-foot recording)";
-      return false;
-    }
-    if (!rec.has_sidecar || !relpose_geometry_from_sidecar(rec.sidecar, cfg.relpose, error)) {
-      if (error.empty()) error = rec.path + ": no sidecar with the magnet geometry";
-      return false;
-    }
-    bool donning_from_truth = false;
-    for (const auto& kv : opt.params) donning_from_truth = donning_from_truth || (kv.first == "donning_from_truth" && kv.second != 0.0);
-    if (donning_from_truth) {
-      // The feet's relative pose at the start (both stand still) from the
-      // truth, as classical navigation is scored with each foot's own truth
-      // heading: the like-for-like comparison. On the device nothing gives
-      // it; the donning guess (side by side, parallel) is the default.
-      const auto& L = rec.feet[0];
-      const auto& R = rec.feet[1];
-      if (!L.has_truth_att || !R.has_truth_att) {
-        error = rec.path + ": donning_from_truth needs both feet's truth poses";
-        return false;
-      }
-      const double hR = heading_of_body_x(R.gt_q_world_from_body[0]);
-      const double hL = heading_of_body_x(L.gt_q_world_from_body[0]);
-      cfg.relpose.initial_offset_m =
-          Eigen::AngleAxisd(-hR, Vector3d::UnitZ()).toRotationMatrix() * (L.gt_pos_m[0] - R.gt_pos_m[0]);
-      cfg.relpose.initial_relative_yaw_rad = std::remainder(hL - hR, 2.0 * M_PI);
-      // As certain as the right foot's own start (its filter's initial
-      // sigmas): the fits' yaw is then shared evenly from the first on. With
-      // 5 mm / 5 mrad the first fit's yaw went to the magnet foot alone and
-      // its error stayed in the pair's heading (chain body 0.249 m against
-      // 0.228 m with these).
-      cfg.relpose.initial_pos_sigma_m = cfg.foot[1].noise.init_pos_sigma_m;
-      cfg.relpose.initial_yaw_sigma_rad = cfg.foot[1].noise.init_yaw_sigma_rad;
-    }
-  }
-  if (opt.use_double) {
-    run_navigation<double>(rec, cfg, opt.zv_labels, out);
-  } else {
-    run_navigation<float>(rec, cfg, opt.zv_labels, out);
-  }
+  return opt.mode == CorrectionMode::kClassical || configure_correction(rec, opt, cfg, error);
+}
 
+const char* detector_name(DetectorKind d) {
+  return d == DetectorKind::kShoe ? "shoe" : d == DetectorKind::kAred ? "ared" : "amvd";
+}
+
+const char* mode_name(CorrectionMode m) {
+  return m == CorrectionMode::kClassical ? "classical"
+         : m == CorrectionMode::kPatent  ? "patent"
+         : m == CorrectionMode::kChain   ? "chain" : "fused";
+}
+
+json fits_json(const RelPoseCounters& c) {
+  return {{"ran", c.fits}, {"applied", c.applied},
+          {"rejected_by_fit", c.rejected_fit}, {"rejected_by_gate", c.rejected_gate},
+          {"rejected_by_size", c.rejected_size},
+          {"step4_ran", c.swing_fits}, {"step4_applied", c.swing_applied},
+          {"status", {{"ok", c.by_status[0]}, {"too_few_samples", c.by_status[1]},
+                      {"ill_conditioned", c.by_status[2]}, {"not_converged", c.by_status[3]},
+                      {"large_residual", c.by_status[4]}, {"prediction_failed", c.by_status[5]}}}};
+}
+
+// The screen's and the guard's count per kind, summed over the feet, and per
+// foot with the file's line numbers of the first rows.
+json bad_samples_json(const rec::Recording& rec, const EvalResult& out) {
+  json total = {{"total", 0}};
+  for (const char* kind : {"non_finite", "beyond_full_scale", "repeated_time", "time_backwards", "time_jump",
+                           "time_rebase", "mag_rejected", "numeric_reset"})
+    total[kind] = 0;
+  json per_foot = json::object();
+  for (int f = 0; f < kFootCount; ++f) {
+    if (!out.feet[f].present) continue;
+    json fj = json::object();
+    for (const auto& [kind, c] : out.issues[f].count) {
+      total[kind] = total[kind].get<size_t>() + c;
+      total["total"] = total["total"].get<size_t>() + c;
+      json lines = json::array();
+      for (size_t r : out.issues[f].first_rows.at(kind)) lines.push_back(r < rec.lines.size() ? rec.lines[r] : r + 2);
+      fj[kind] = {{"count", c}, {"first_lines", lines}};
+    }
+    per_foot[kFootName[f]] = fj;
+  }
+  total["feet"] = per_foot;
+  return total;
+}
+
+// What was run: the recording, the configuration's choices, what the fits
+// and the sample screen did.
+json run_json(const rec::Recording& rec, const EvalOptions& opt, const PipelineConfig<double>& cfg,
+              const std::string& sensor_params_path, const EvalResult& out) {
   json m;
   m["recording"] = rec.path;
   if (rec.has_sidecar && rec.sidecar.contains("name")) m["name"] = rec.sidecar["name"];
@@ -605,50 +758,19 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
   m["rate_hz"] = out.rate_hz;
   m["precision"] = opt.use_double ? "double" : "float";
   m["sensor_params"] = sensor_params_path.empty() ? json(nullptr) : json(sensor_params_path);
-  {
-    // The rocker ZUPT's lever as run (zero: the plain ZUPT); both feet alike.
-    const Eigen::Vector3d& L = cfg.foot[kRightFoot].forefoot_lever_b_m;
-    m["forefoot_lever_b_m"] = {L.x(), L.y(), L.z()};
-  }
-  m["detector"] = opt.detector == DetectorKind::kShoe ? "shoe" : opt.detector == DetectorKind::kAred ? "ared" : "amvd";
-  m["mode"] = opt.mode == CorrectionMode::kClassical ? "classical"
-              : opt.mode == CorrectionMode::kPatent  ? "patent"
-              : opt.mode == CorrectionMode::kChain   ? "chain" : "fused";
-  if (opt.mode != CorrectionMode::kClassical)
-    m["fits"] = {{"ran", out.fits.fits}, {"applied", out.fits.applied},
-                 {"rejected_by_fit", out.fits.rejected_fit}, {"rejected_by_gate", out.fits.rejected_gate},
-                 {"rejected_by_size", out.fits.rejected_size},
-                 {"step4_ran", out.fits.swing_fits}, {"step4_applied", out.fits.swing_applied},
-                 {"status", {{"ok", out.fits.by_status[0]}, {"too_few_samples", out.fits.by_status[1]},
-                             {"ill_conditioned", out.fits.by_status[2]}, {"not_converged", out.fits.by_status[3]},
-                             {"large_residual", out.fits.by_status[4]}}}};
+  // The rocker ZUPT's lever as run (zero: the plain ZUPT); both feet alike.
+  const Eigen::Vector3d& lever = cfg.foot[kRightFoot].forefoot_lever_b_m;
+  m["forefoot_lever_b_m"] = {lever.x(), lever.y(), lever.z()};
+  m["detector"] = detector_name(opt.detector);
+  m["mode"] = mode_name(opt.mode);
+  if (opt.mode != CorrectionMode::kClassical) m["fits"] = fits_json(out.fits);
   m["counts"] = {{"nan_imu_rows", rec.nan_imu_rows}, {"repeated_rows", rec.repeated_rows},
                  {"zero_dt_rows", rec.zero_dt_rows}, {"negative_dt_rows", rec.negative_dt_rows}};
-  {
-    // The screen's and the guard's count per kind, summed over the feet, and
-    // per foot with the file's line numbers of the first rows.
-    json total = {{"total", 0}};
-    for (const char* kind : {"non_finite", "beyond_full_scale", "repeated_time", "time_backwards", "time_jump",
-                             "time_rebase", "mag_rejected", "numeric_reset"})
-      total[kind] = 0;
-    json per_foot = json::object();
-    const char* names[2] = {"left", "right"};
-    for (int f = 0; f < kFootCount; ++f) {
-      if (!out.feet[f].present) continue;
-      json fj = json::object();
-      for (const auto& [kind, c] : out.issues[f].count) {
-        total[kind] = total[kind].get<size_t>() + c;
-        total["total"] = total["total"].get<size_t>() + c;
-        json lines = json::array();
-        for (size_t r : out.issues[f].first_rows.at(kind)) lines.push_back(r < rec.lines.size() ? rec.lines[r] : r + 2);
-        fj[kind] = {{"count", c}, {"first_lines", lines}};
-      }
-      per_foot[names[f]] = fj;
-    }
-    total["feet"] = per_foot;
-    m["bad_samples"] = total;
-  }
+  m["bad_samples"] = bad_samples_json(rec, out);
+  return m;
+}
 
+bool truth_is_loop(const rec::Recording& rec) {
   bool loop = false;
   if (rec.has_sidecar && rec.sidecar.contains("ground_truth")) {
     const auto& gt = rec.sidecar["ground_truth"];
@@ -658,187 +780,257 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
       if (kind.find("loop") != std::string::npos) loop = true;
     }
   }
+  return loop;
+}
 
-  const char* foot_name[2] = {"left", "right"};
+// How far a track ends from where it began: scored only where the truth
+// walks a loop (null otherwise).
+void put_loop_closure(json& j, const Vector3d& start_m, const Vector3d& end_m, bool loop, double distance_m) {
+  const Vector3d lc = end_m - start_m;
+  j["loop_closure_error_m"] = loop ? num_or_null(lc.head<2>().norm()) : json(nullptr);
+  j["loop_closure_error_pct"] =
+      loop && distance_m > 0 ? num_or_null(100.0 * lc.head<2>().norm() / distance_m) : json(nullptr);
+  j["loop_closure_3d_error_m"] = loop ? num_or_null(lc.norm()) : json(nullptr);
+}
+
+json foot_counters_json(const FootTrack& tr) {
+  return {{"samples", tr.counters.samples}, {"zero_dt", tr.counters.zero_dt},
+          {"negative_dt", tr.counters.negative_dt}, {"zupt_samples", tr.counters.zupts},
+          {"gyro_clip_runs_repaired", tr.gyro_clip.runs_repaired},
+          {"gyro_clip_runs_passed", tr.gyro_clip.runs_passed},
+          {"gyro_clip_samples_raised", tr.gyro_clip.samples_raised},
+          {"accel_clip_runs_repaired", tr.accel_clip.runs_repaired},
+          {"accel_clip_runs_passed", tr.accel_clip.runs_passed},
+          {"accel_clip_samples_raised", tr.accel_clip.samples_raised}};
+}
+
+// Shared frame (corrected modes): from the merge on, the left foot's
+// navigation frame is the right foot's, anchored at the right foot's truth
+// pose at its alignment: the donning-pose assumption is scored. The fits move
+// into the truth's frame with it. Returns that frame's heading, rad.
+double anchor_shared_frame(const rec::Recording& rec, EvalResult& out) {
+  FootTrack& tr = out.feet[kLeftFoot];
+  const size_t ar = size_t(out.feet[1].align_index);
+  const Vector3d origin_r = rec.feet[1].gt_pos_m[ar];
+  const Eigen::Matrix3d Rr =
+      Eigen::AngleAxisd(heading_of_body_x(rec.feet[1].gt_q_world_from_body[ar]), Vector3d::UnitZ()).toRotationMatrix();
+  for (size_t k = size_t(out.merge_index); k < tr.pos_nav_m.size(); ++k)
+    tr.pos_world_m[k] = origin_r + Rr * tr.pos_nav_m[k];
+  for (FitRecord& fr : out.fit_log) {
+    fr.pivot_m = origin_r + Rr * fr.pivot_m;
+    fr.T_c_m = Rr * fr.T_c_m;
+    fr.rot_c_rad = Rr * fr.rot_c_rad;
+    fr.world = true;
+  }
+  tr.alignment = "shared frame: the right foot's truth pose at its alignment";
+  return heading_of_body_x(rec.feet[1].gt_q_world_from_body[ar]);
+}
+
+// Puts foot f's track into its truth's frame (pos_world_m, alignment);
+// returns the heading added to the navigation's, rad.
+double align_to_truth(const rec::Recording& rec, int f, EvalResult& out) {
+  FootTrack& tr = out.feet[f];
+  const auto& fd = rec.feet[f];
+  const size_t a = size_t(tr.align_index);
+  double rot = 0.0;
+  const Vector3d origin = fd.gt_pos_m[a];
+  if (fd.has_truth_att) {
+    tr.alignment = "initial pose from truth (position and heading at alignment)";
+    rot = heading_of_body_x(fd.gt_q_world_from_body[a]);
+  } else {
+    // Position-only truth (PyShoe's Vicon set): its frame pairs with a
+    // North-East navigation frame, as the source's own EKF uses (NED), so the
+    // horizontal axes of our ENU estimate are swapped (a reflection) before
+    // PyShoe's alignment. Measured on 2017-11-22-11-22-03: ARMSE 0.95 m
+    // without the swap (a mirror image of the truth), 0.08 m with.
+    tr.alignment = "ENU estimate as North-East, start shifted, rotated about z to the truth "
+                   "at the first point >= 0.8 m away (PyShoe's rule)";
+    for (auto& p : tr.pos_nav_m) std::swap(p.x(), p.y());
+    rot = pyshoe_rotation(tr.pos_nav_m, fd.gt_pos_m, a);
+  }
+  const Eigen::Matrix3d Rz = Eigen::AngleAxisd(rot, Vector3d::UnitZ()).toRotationMatrix();
+  for (size_t k = 0; k < tr.pos_nav_m.size(); ++k) tr.pos_world_m[k] = origin + Rz * tr.pos_nav_m[k];
+  if (f == kLeftFoot && out.merge_index >= 0 && fd.has_truth_att && rec.feet[1].has_truth_att)
+    rot = anchor_shared_frame(rec, out);
+  return rot;
+}
+
+// PyShoe's own metric (ARMSE: horizontal error / sqrt(2), their alignment).
+double source_armse_m(const FootTrack& tr, const rec::FootData& fd, size_t a) {
+  const double r2 = pyshoe_rotation(tr.pos_nav_m, fd.gt_pos_m, a);
+  const Eigen::Matrix3d R2 = Eigen::AngleAxisd(r2, Vector3d::UnitZ()).toRotationMatrix();
+  double acc = 0;
+  size_t cnt = 0;
+  for (size_t k = a; k < tr.pos_nav_m.size(); ++k) {
+    const Vector3d e = R2 * (tr.pos_nav_m[k] - tr.pos_nav_m[a]) - (fd.gt_pos_m[k] - fd.gt_pos_m[a]);
+    if (!e.allFinite()) continue;
+    acc += std::sqrt(0.5 * e.head<2>().squaredNorm());
+    ++cnt;
+  }
+  return cnt ? acc / double(cnt) : NAN;
+}
+
+// The error against the truth's positions (and heading, where it has one).
+void put_truth_scores(json& fj, const FootTrack& tr, const rec::FootData& fd, size_t a, double rot,
+                      double distance_m) {
+  fj.update(stats_json(error_stats(tr.pos_world_m, fd.gt_pos_m, a), distance_m));
+  if (fd.has_truth_att) {
+    const double yaw_true_end = heading_of_body_x(fd.gt_q_world_from_body.back());
+    fj["heading_end_error_deg"] = wrap_pi(tr.yaw_nav_rad.back() + rot - yaw_true_end) * 180.0 / M_PI;
+  }
+  fj["source_armse_m"] = num_or_null(source_armse_m(tr, fd, a));
+}
+
+void put_stance_scores(json& fj, const FootTrack& tr, const rec::FootData& fd, size_t a) {
+  if (!fd.has_truth_stance) {
+    fj["stance_precision"] = nullptr;
+    fj["stance_recall"] = nullptr;
+    return;
+  }
+  size_t tp = 0, fp = 0, fn = 0;
+  for (size_t k = a; k < tr.stance.size(); ++k) {
+    const bool e = tr.stance[k], t = fd.gt_stance[k];
+    tp += e && t; fp += e && !t; fn += !e && t;
+  }
+  fj["stance_precision"] = num_or_null(tp + fp ? double(tp) / double(tp + fp) : NAN);
+  fj["stance_recall"] = num_or_null(tp + fn ? double(tp) / double(tp + fn) : NAN);
+}
+
+// One foot's scores (its "feet" entry) and the distance it walked, m.
+bool score_foot(const rec::Recording& rec, int f, bool loop, EvalResult& out, json& fj, double& distance_m,
+                std::string& error) {
+  FootTrack& tr = out.feet[f];
+  const auto& fd = rec.feet[f];
+  if (tr.align_index < 0) {
+    error = rec.path + ": the " + std::string(kFootName[f]) + " foot never stood still for the 1 s the alignment needs";
+    return false;
+  }
+  const size_t a = size_t(tr.align_index);
+  fj["align_index"] = a;
+  fj["counters"] = foot_counters_json(tr);
+  tr.pos_world_m = tr.pos_nav_m;
+  if (fd.has_truth_pos) {
+    const double rot = align_to_truth(rec, f, out);
+    distance_m = truth_distance(fd, a);
+    put_truth_scores(fj, tr, fd, a, rot, distance_m);
+  } else {
+    tr.alignment = "none (no truth): navigation frame";
+    distance_m = estimated_distance(tr);
+    fj.update(stats_json(ErrorStats(), distance_m));
+  }
+  fj["alignment"] = tr.alignment;
+  fj["distance_m"] = num_or_null(distance_m);
+  put_loop_closure(fj, tr.pos_nav_m[a], tr.pos_nav_m.back(), loop, distance_m);
+  put_stance_scores(fj, tr, fd, a);
+  return true;
+}
+
+// Relative pose of the feet (left minus right): what the magnet correction
+// measures; scored at the end and as a mean over the walk.
+void put_relative_pose(json& m, const rec::Recording& rec, const EvalResult& out, size_t from) {
+  const auto& L = out.feet[0];
+  const auto& R = out.feet[1];
+  double acc = 0.0;
+  size_t cnt = 0;
+  for (size_t k = from; k < L.pos_world_m.size(); ++k) {
+    const Vector3d e = (L.pos_world_m[k] - R.pos_world_m[k]) - (rec.feet[0].gt_pos_m[k] - rec.feet[1].gt_pos_m[k]);
+    acc += e.norm();
+    ++cnt;
+  }
+  const Vector3d e_end = (L.pos_world_m.back() - R.pos_world_m.back()) -
+                         (rec.feet[0].gt_pos_m.back() - rec.feet[1].gt_pos_m.back());
+  m["relative_end_error_m"] = e_end.norm();
+  m["relative_mean_error_m"] = cnt ? acc / double(cnt) : NAN;
+}
+
+// The body (mean of both feet) scored as a foot is, from the later of the
+// feet's alignments; the scores without a body track the feet's mean.
+void score_body(const rec::Recording& rec, const EvalResult& out, const json& feet, const double distance_m[2],
+                size_t from, bool with_truth, bool loop, json& m) {
+  m["scored"] = "body (mean of both feet)";
+  const auto& L = out.feet[0];
+  const auto& R = out.feet[1];
+  const size_t n = L.pos_world_m.size();
+  std::vector<Vector3d> body_est(n);
+  for (size_t k = 0; k < n; ++k) body_est[k] = 0.5 * (L.pos_world_m[k] + R.pos_world_m[k]);
+  const double distance = 0.5 * (distance_m[0] + distance_m[1]);
+  m["distance_m"] = num_or_null(distance);
+  if (with_truth) {
+    std::vector<Vector3d> body_truth(n);
+    for (size_t k = 0; k < n; ++k) body_truth[k] = 0.5 * (rec.feet[0].gt_pos_m[k] + rec.feet[1].gt_pos_m[k]);
+    m.update(stats_json(error_stats(body_est, body_truth, from), distance));
+    put_relative_pose(m, rec, out, from);
+  } else {
+    m.update(stats_json(ErrorStats(), distance));
+  }
+  put_loop_closure(m, body_est[from], body_est.back(), loop, distance);
+  for (const char* k : {"stance_precision", "stance_recall", "heading_end_error_deg", "source_armse_m"}) {
+    const json& a = feet["left"], &b = feet["right"];
+    if (a.contains(k) && b.contains(k) && a[k].is_number() && b[k].is_number())
+      m[k] = 0.5 * (a[k].get<double>() + b[k].get<double>());
+    else
+      m[k] = nullptr;
+  }
+}
+
+// Scores every foot present ("feet") and the top-level keys: the body where
+// both feet are present, else the one foot's.
+bool score_tracks(const rec::Recording& rec, EvalResult& out, json& m, std::string& error) {
+  static const char* kTopKeys[] = {"distance_m", "horizontal_end_error_m", "horizontal_rmse_m",
+                                   "horizontal_mean_error_m", "horizontal_max_error_m",
+                                   "horizontal_end_error_pct", "vertical_end_error_m",
+                                   "vertical_mean_abs_error_m", "vertical_max_abs_error_m",
+                                   "vertical_rmse_m", "loop_closure_error_m", "loop_closure_error_pct",
+                                   "loop_closure_3d_error_m", "stance_precision", "stance_recall",
+                                   "heading_end_error_deg", "source_armse_m", "along_track_end_error_m",
+                                   "cross_track_end_error_m"};
+  const bool loop = truth_is_loop(rec);
   json feet = json::object();
-  std::vector<double> dists;
-  std::vector<Vector3d> body_est, body_truth;
+  double distance_m[kFootCount] = {NAN, NAN};
   size_t body_from = 0;
   bool body_truth_ok = rec.two_feet;
   int present = 0;
   for (int f = 0; f < kFootCount; ++f) {
-    auto& tr = out.feet[f];
-    if (!tr.present) continue;
-    ++present;
-    const auto& fd = rec.feet[f];
+    if (!out.feet[f].present) continue;
     json fj;
-    if (tr.align_index < 0) {
-      error = rec.path + ": the " + std::string(foot_name[f]) +
-              " foot never stood still for the 1 s the alignment needs";
-      return false;
-    }
-    const size_t a = size_t(tr.align_index);
-    fj["align_index"] = a;
-    fj["counters"] = {{"samples", tr.counters.samples}, {"zero_dt", tr.counters.zero_dt},
-                      {"negative_dt", tr.counters.negative_dt}, {"zupt_samples", tr.counters.zupts},
-                      {"gyro_clip_runs_repaired", tr.gyro_clip.runs_repaired},
-                      {"gyro_clip_runs_passed", tr.gyro_clip.runs_passed},
-                      {"gyro_clip_samples_raised", tr.gyro_clip.samples_raised},
-                      {"accel_clip_runs_repaired", tr.accel_clip.runs_repaired},
-                      {"accel_clip_runs_passed", tr.accel_clip.runs_passed},
-                      {"accel_clip_samples_raised", tr.accel_clip.samples_raised}};
-    tr.pos_world_m = tr.pos_nav_m;
-    double distance = NAN;
-    if (fd.has_truth_pos) {
-      double rot = 0.0;
-      Vector3d origin = fd.gt_pos_m[a];
-      if (fd.has_truth_att) {
-        tr.alignment = "initial pose from truth (position and heading at alignment)";
-        rot = heading_of_body_x(fd.gt_q_world_from_body[a]);
-      } else {
-        // Position-only truth (PyShoe's Vicon set): its frame pairs with a
-        // North-East navigation frame, as the source's own EKF uses (NED), so
-        // the horizontal axes of our ENU estimate are swapped (a reflection)
-        // before PyShoe's alignment. Measured on 2017-11-22-11-22-03: ARMSE
-        // 0.95 m without the swap (a mirror image of the truth), 0.08 m with.
-        tr.alignment = "ENU estimate as North-East, start shifted, rotated about z to the truth "
-                       "at the first point >= 0.8 m away (PyShoe's rule)";
-        for (auto& p : tr.pos_nav_m) std::swap(p.x(), p.y());
-        rot = pyshoe_rotation(tr.pos_nav_m, fd.gt_pos_m, a);
-      }
-      const Eigen::Matrix3d Rz = Eigen::AngleAxisd(rot, Vector3d::UnitZ()).toRotationMatrix();
-      for (size_t k = 0; k < tr.pos_nav_m.size(); ++k) tr.pos_world_m[k] = origin + Rz * tr.pos_nav_m[k];
-      if (f == kLeftFoot && out.merge_index >= 0 && fd.has_truth_att && rec.feet[1].has_truth_att) {
-        // Shared frame (corrected modes): from the merge on, the left foot's
-        // navigation frame is the right foot's, anchored at the right foot's
-        // truth pose at its alignment: the donning-pose assumption is scored.
-        const size_t ar = size_t(out.feet[1].align_index);
-        const Vector3d origin_r = rec.feet[1].gt_pos_m[ar];
-        const Eigen::Matrix3d Rr =
-            Eigen::AngleAxisd(heading_of_body_x(rec.feet[1].gt_q_world_from_body[ar]), Vector3d::UnitZ()).toRotationMatrix();
-        for (size_t k = size_t(out.merge_index); k < tr.pos_nav_m.size(); ++k)
-          tr.pos_world_m[k] = origin_r + Rr * tr.pos_nav_m[k];
-        for (FitRecord& fr : out.fit_log) {
-          fr.pivot_m = origin_r + Rr * fr.pivot_m;
-          fr.T_c_m = Rr * fr.T_c_m;
-          fr.rot_c_rad = Rr * fr.rot_c_rad;
-          fr.world = true;
-        }
-        rot = heading_of_body_x(rec.feet[1].gt_q_world_from_body[ar]);
-        tr.alignment = "shared frame: the right foot's truth pose at its alignment";
-      }
-      distance = truth_distance(fd, a);
-      const ErrorStats s = error_stats(tr.pos_world_m, fd.gt_pos_m, a);
-      fj.update(stats_json(s, distance));
-      if (fd.has_truth_att) {
-        const double yaw_true_end = heading_of_body_x(fd.gt_q_world_from_body.back());
-        fj["heading_end_error_deg"] = wrap_pi(tr.yaw_nav_rad.back() + rot - yaw_true_end) * 180.0 / M_PI;
-      }
-      // PyShoe's own metric (ARMSE: horizontal error / sqrt(2), their alignment).
-      {
-        const double r2 = pyshoe_rotation(tr.pos_nav_m, fd.gt_pos_m, a);
-        const Eigen::Matrix3d R2 = Eigen::AngleAxisd(r2, Vector3d::UnitZ()).toRotationMatrix();
-        double acc = 0;
-        size_t cnt = 0;
-        for (size_t k = a; k < tr.pos_nav_m.size(); ++k) {
-          const Vector3d e = R2 * (tr.pos_nav_m[k] - tr.pos_nav_m[a]) - (fd.gt_pos_m[k] - fd.gt_pos_m[a]);
-          if (!e.allFinite()) continue;
-          acc += std::sqrt(0.5 * e.head<2>().squaredNorm());
-          ++cnt;
-        }
-        fj["source_armse_m"] = num_or_null(cnt ? acc / double(cnt) : NAN);
-      }
-    } else {
-      tr.alignment = "none (no truth): navigation frame";
-      distance = estimated_distance(tr);
-      fj.update(stats_json(ErrorStats(), distance));
-      body_truth_ok = false;
-    }
-    fj["alignment"] = tr.alignment;
-    fj["distance_m"] = num_or_null(distance);
-    const Vector3d lc = tr.pos_nav_m.back() - tr.pos_nav_m[a];
-    fj["loop_closure_error_m"] = loop ? num_or_null(lc.head<2>().norm()) : json(nullptr);
-    fj["loop_closure_error_pct"] = loop && distance > 0 ? num_or_null(100.0 * lc.head<2>().norm() / distance) : json(nullptr);
-    fj["loop_closure_3d_error_m"] = loop ? num_or_null(lc.norm()) : json(nullptr);
-    if (fd.has_truth_stance) {
-      size_t tp = 0, fp = 0, fn = 0;
-      for (size_t k = a; k < tr.stance.size(); ++k) {
-        const bool e = tr.stance[k], t = fd.gt_stance[k];
-        tp += e && t; fp += e && !t; fn += !e && t;
-      }
-      fj["stance_precision"] = num_or_null(tp + fp ? double(tp) / double(tp + fp) : NAN);
-      fj["stance_recall"] = num_or_null(tp + fn ? double(tp) / double(tp + fn) : NAN);
-    } else {
-      fj["stance_precision"] = nullptr;
-      fj["stance_recall"] = nullptr;
-    }
-    dists.push_back(distance);
-    body_from = std::max(body_from, a);
-    feet[foot_name[f]] = fj;
+    if (!score_foot(rec, f, loop, out, fj, distance_m[present], error)) return false;
+    ++present;
+    body_truth_ok = body_truth_ok && rec.feet[f].has_truth_pos;
+    body_from = std::max(body_from, size_t(out.feet[f].align_index));
+    feet[kFootName[f]] = fj;
   }
   m["feet"] = feet;
-
-  // Top-level keys: the body (mean of both feet) where both are present, else the one foot.
-  static const char* kKeys[] = {"distance_m", "horizontal_end_error_m", "horizontal_rmse_m",
-                                "horizontal_mean_error_m", "horizontal_max_error_m",
-                                "horizontal_end_error_pct", "vertical_end_error_m",
-                                "vertical_mean_abs_error_m", "vertical_max_abs_error_m",
-                                "vertical_rmse_m", "loop_closure_error_m", "loop_closure_error_pct",
-                                "loop_closure_3d_error_m", "stance_precision", "stance_recall",
-                                "heading_end_error_deg", "source_armse_m", "along_track_end_error_m",
-                                "cross_track_end_error_m"};
   if (present == 1) {
     const json& only = feet.begin().value();
-    for (const char* k : kKeys) m[k] = only.contains(k) ? only[k] : json(nullptr);
+    for (const char* k : kTopKeys) m[k] = only.contains(k) ? only[k] : json(nullptr);
     m["scored"] = feet.begin().key() + " foot";
   } else {
-    m["scored"] = "body (mean of both feet)";
-    const auto& L = out.feet[0];
-    const auto& R = out.feet[1];
-    const size_t n = L.pos_world_m.size();
-    body_est.resize(n);
-    for (size_t k = 0; k < n; ++k) body_est[k] = 0.5 * (L.pos_world_m[k] + R.pos_world_m[k]);
-    const double distance = 0.5 * (dists[0] + dists[1]);
-    m["distance_m"] = num_or_null(distance);
-    if (body_truth_ok) {
-      body_truth.resize(n);
-      for (size_t k = 0; k < n; ++k) body_truth[k] = 0.5 * (rec.feet[0].gt_pos_m[k] + rec.feet[1].gt_pos_m[k]);
-      m.update(stats_json(error_stats(body_est, body_truth, body_from), distance));
-    } else {
-      m.update(stats_json(ErrorStats(), distance));
-    }
-    if (body_truth_ok) {
-      // Relative pose of the feet (left minus right): what the magnet
-      // correction measures; scored at the end and as a mean over the walk.
-      double acc = 0.0;
-      size_t cnt = 0;
-      for (size_t k = body_from; k < n; ++k) {
-        const Vector3d e = (L.pos_world_m[k] - R.pos_world_m[k]) - (rec.feet[0].gt_pos_m[k] - rec.feet[1].gt_pos_m[k]);
-        acc += e.norm();
-        ++cnt;
-      }
-      const Vector3d e_end = (L.pos_world_m.back() - R.pos_world_m.back()) -
-                             (rec.feet[0].gt_pos_m.back() - rec.feet[1].gt_pos_m.back());
-      m["relative_end_error_m"] = e_end.norm();
-      m["relative_mean_error_m"] = cnt ? acc / double(cnt) : NAN;
-    }
-    const Vector3d lc = body_est.back() - body_est[body_from];
-    m["loop_closure_error_m"] = loop ? num_or_null(lc.head<2>().norm()) : json(nullptr);
-    m["loop_closure_error_pct"] = loop && distance > 0 ? num_or_null(100.0 * lc.head<2>().norm() / distance) : json(nullptr);
-    m["loop_closure_3d_error_m"] = loop ? num_or_null(lc.norm()) : json(nullptr);
-    for (const char* k : {"stance_precision", "stance_recall", "heading_end_error_deg", "source_armse_m"}) {
-      const json& a = feet["left"], &b = feet["right"];
-      if (a.contains(k) && b.contains(k) && a[k].is_number() && b[k].is_number())
-        m[k] = 0.5 * (a[k].get<double>() + b[k].get<double>());
-      else
-        m[k] = nullptr;
-    }
+    score_body(rec, out, feet, distance_m, body_from, body_truth_ok, loop, m);
   }
+  return true;
+}
+
+}  // namespace
+
+bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& out, std::string& error) {
+  out = EvalResult();
+  EvalOptions opt;
+  std::string sensor_params_path;
+  if (!effective_options(rec, opt_in, opt, sensor_params_path, error)) return false;
+  PipelineConfig<double> cfg;
+  if (!pipeline_config(rec, opt, cfg, out.rate_hz, error)) return false;
+  if (opt.use_double) {
+    run_navigation<double>(rec, cfg, opt.zv_labels, out);
+  } else {
+    run_navigation<float>(rec, cfg, opt.zv_labels, out);
+  }
+  json m = run_json(rec, opt, cfg, sensor_params_path, out);
+  if (!score_tracks(rec, out, m, error)) return false;
+  m["source_best_armse_m"] = nullptr;
   if (rec.has_sidecar && rec.sidecar.contains("source_results")) {
     const auto& sr = rec.sidecar["source_results"];
     if (sr.contains("best_error") && sr["best_error"].is_number()) m["source_best_armse_m"] = sr["best_error"];
   }
-  if (!m.contains("source_best_armse_m")) m["source_best_armse_m"] = nullptr;
   out.metrics = m;
   return true;
 }
@@ -888,80 +1080,124 @@ bool write_fits_csv(const rec::Recording& rec, const EvalResult& res, const std:
   return w.close(error);
 }
 
-bool write_plot_svg(const rec::Recording& rec, const EvalResult& res, const std::string& path,
-                    std::string& error) {
-  // Two panels: top view (x, y) and height over time, truth dashed.
-  struct Series { std::vector<Eigen::Vector2d> pts; std::string color; bool dashed; std::string label; };
-  std::vector<Series> top, side;
-  const char* colors[2] = {"#1f77b4", "#d62728"};
-  const char* names[2] = {"left", "right"};
-  const size_t n = rec.rows, stride = std::max<size_t>(1, n / 3000);
+namespace {
+
+// Debian's interpreter, where scripts/install-deps puts python3-matplotlib:
+// a python3 first on PATH (a pyenv, a venv) usually lacks it.
+constexpr char kPlotPython[] = "/usr/bin/python3";
+constexpr char kPlotScript[] = MAGSTRIDE_SOURCE_DIR "/tools/plots/track.py";
+// tools/plots/track.py's exit status for "matplotlib cannot be imported"
+// (it has said what to install).
+constexpr int kPlotNoMatplotlib = 4;
+
+// The truth positions in the simulator's column names (t_s, {l,r}_gt_{x,y,z}_m)
+// for the feet that have them; `written` false when none has.
+bool write_truth_csv(const rec::Recording& rec, const std::string& path, bool& written, std::string& error) {
+  written = false;
+  std::vector<std::string> names = {"t_s"};
+  std::vector<int> decimals = {6};
+  const char* prefix[kFootCount] = {"l_gt_", "r_gt_"};
   for (int f = 0; f < kFootCount; ++f) {
-    const auto& tr = res.feet[f];
-    if (!tr.present) continue;
-    Series e{{}, colors[f], false, std::string(names[f]) + " estimate"}, es = e;
-    Series t{{}, colors[f], true, std::string(names[f]) + " truth"}, ts = t;
-    for (size_t k = 0; k < n; k += stride) {
-      const double time = double(rec.time_us[k] - rec.time_us[0]) * 1e-6;
-      e.pts.emplace_back(tr.pos_world_m[k].x(), tr.pos_world_m[k].y());
-      es.pts.emplace_back(time, tr.pos_world_m[k].z());
-      if (rec.feet[f].has_truth_pos && rec.feet[f].gt_pos_m[k].allFinite()) {
-        t.pts.emplace_back(rec.feet[f].gt_pos_m[k].x(), rec.feet[f].gt_pos_m[k].y());
-        ts.pts.emplace_back(time, rec.feet[f].gt_pos_m[k].z());
-      }
+    if (!rec.feet[f].present || !rec.feet[f].has_truth_pos) continue;
+    for (const char* c : {"x_m", "y_m", "z_m"}) {
+      names.push_back(std::string(prefix[f]) + c);
+      decimals.push_back(4);
     }
-    top.push_back(e); side.push_back(es);
-    if (!t.pts.empty()) { top.push_back(t); side.push_back(ts); }
   }
-  std::ofstream o(path + ".partial");
-  if (!o) {
-    error = path + ": cannot create";
+  if (names.size() == 1) return true;
+  rec::CsvWriter w;
+  if (!w.open(path, names, decimals, error)) return false;
+  std::vector<double> row(names.size());
+  for (size_t k = 0; k < rec.rows; ++k) {
+    size_t c = 0;
+    row[c++] = double(rec.time_us[k]) * 1e-6;
+    for (int f = 0; f < kFootCount; ++f) {
+      if (!rec.feet[f].present || !rec.feet[f].has_truth_pos) continue;
+      for (int i = 0; i < 3; ++i) row[c++] = rec.feet[f].gt_pos_m[k](i);
+    }
+    w.row(row.data());
+  }
+  written = true;
+  return w.close(error);
+}
+
+// The program's exit status, or -1 when it could not be started (errno in
+// spawn_error).
+int run_program(const std::vector<std::string>& args, int& spawn_error) {
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  if (const int e = posix_spawn(&pid, argv[0], nullptr, nullptr, argv.data(), environ); e != 0) {
+    spawn_error = e;
+    return -1;
+  }
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) {
+      spawn_error = errno;
+      return -1;
+    }
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+}
+
+// A temporary directory that goes whatever happens after it was made.
+struct TempDir {
+  std::string path;
+  ~TempDir() {
+    std::error_code ec;
+    if (!path.empty()) std::filesystem::remove_all(path, ec);
+  }
+};
+
+std::string plot_title(const rec::Recording& rec, const EvalResult& res) {
+  std::string name = std::filesystem::path(rec.path).filename().string();
+  if (res.metrics.contains("name") && res.metrics["name"].is_string()) name = res.metrics["name"];
+  const std::string mode = res.metrics.value("mode", std::string());
+  return mode.empty() ? name : name + " (" + mode + ")";
+}
+
+}  // namespace
+
+// Drawn by tools/plots/track.py (matplotlib) from the --track CSV and the
+// truth, both written to a temporary directory for it.
+bool write_plot(const rec::Recording& rec, const EvalResult& res, const std::string& path,
+                    std::string& error) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  if (ext != ".svg" && ext != ".png" && ext != ".pdf") {
+    error = path + ": the plot's format comes from the extension: .svg, .png or .pdf";
     return false;
   }
-  const double W = 900, H1 = 600, H2 = 260, pad = 50;
-  o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << W << "' height='" << H1 + H2 + 3 * pad
-    << "' font-family='sans-serif' font-size='12'>\n<rect width='100%' height='100%' fill='white'/>\n";
-  auto panel = [&](const std::vector<Series>& ss, double y0, double h, bool equal, const std::string& title,
-                   const std::string& xl, const std::string& yl) {
-    double x_lo = 1e300, x_hi = -1e300, y_lo = 1e300, y_hi = -1e300;
-    for (const auto& s : ss)
-      for (const auto& p : s.pts) {
-        x_lo = std::min(x_lo, p.x()); x_hi = std::max(x_hi, p.x());
-        y_lo = std::min(y_lo, p.y()); y_hi = std::max(y_hi, p.y());
-      }
-    if (x_hi <= x_lo) x_hi = x_lo + 1;
-    if (y_hi - y_lo < 0.5) { const double c = 0.5 * (y_hi + y_lo); y_lo = c - 0.25; y_hi = c + 0.25; }
-    const double pw = W - 2 * pad;
-    double sx = pw / (x_hi - x_lo), sy = h / (y_hi - y_lo);
-    if (equal) sx = sy = std::min(sx, sy);
-    o << "<text x='" << pad << "' y='" << y0 - 8 << "' font-weight='bold'>" << title << "</text>\n";
-    o << "<rect x='" << pad << "' y='" << y0 << "' width='" << pw << "' height='" << h
-      << "' fill='none' stroke='#999'/>\n";
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "%s: %.2f .. %.2f m   %s: %.2f .. %.2f m", xl.c_str(), x_lo, x_hi, yl.c_str(), y_lo, y_hi);
-    o << "<text x='" << pad << "' y='" << y0 + h + 16 << "'>" << buf << "</text>\n";
-    int li = 0;
-    for (const auto& s : ss) {
-      o << "<polyline fill='none' stroke='" << s.color << "' stroke-width='1.2'"
-        << (s.dashed ? " stroke-dasharray='5,3' stroke-opacity='0.6'" : "") << " points='";
-      for (const auto& p : s.pts) {
-        std::snprintf(buf, sizeof buf, "%.1f,%.1f ", pad + (p.x() - x_lo) * sx, y0 + h - (p.y() - y_lo) * sy);
-        o << buf;
-      }
-      o << "'/>\n";
-      o << "<text x='" << W - pad - 160 << "' y='" << y0 + 16 + 14 * li++ << "' fill='" << s.color << "'>"
-        << s.label << "</text>\n";
-    }
-  };
-  panel(top, pad, H1, true, "Top view (truth dashed)", "x", "y");
-  panel(side, 2 * pad + H1 + 10, H2, false, "Height over time (truth dashed)", "t [s]", "z");
-  o << "</svg>\n";
-  o.close();
-  if (!o || std::rename((path + ".partial").c_str(), path.c_str()) != 0) {
-    error = path + ": write failed";
+  TempDir temp;
+  const char* tmp_env = std::getenv("TMPDIR");
+  std::string templ = std::string(tmp_env && *tmp_env ? tmp_env : "/tmp") + "/magstride-plot-XXXXXX";
+  if (!mkdtemp(templ.data())) {
+    error = templ + ": cannot make a temporary directory: " + std::strerror(errno);
     return false;
   }
-  return true;
+  temp.path = templ;
+  const std::string track = temp.path + "/track.csv", truth = temp.path + "/truth.csv";
+  bool has_truth = false;
+  if (!write_track_csv(rec, res, track, error) || !write_truth_csv(rec, truth, has_truth, error)) return false;
+  const char* python_env = std::getenv("MAGSTRIDE_PYTHON");
+  const std::string python = python_env && *python_env ? python_env : kPlotPython;
+  std::vector<std::string> args = {python, kPlotScript, "--track", track, "--out", path,
+                                   "--title", plot_title(rec, res)};
+  if (has_truth) args.insert(args.end(), {"--truth", truth});
+  int spawn_error = 0;
+  const int rc = run_program(args, spawn_error);
+  if (rc == 0) return true;
+  if (rc == kPlotNoMatplotlib)
+    error = path + ": not drawn: " + python +
+            " lacks matplotlib: install python3-matplotlib (scripts/install-deps), or set MAGSTRIDE_PYTHON to a "
+            "python that has it";
+  else if (rc < 0)
+    error = path + ": not drawn: cannot run " + python + " (" + std::strerror(spawn_error) +
+            "): install Debian's python3 and python3-matplotlib (scripts/install-deps), or set MAGSTRIDE_PYTHON";
+  else
+    error = path + ": not drawn: " + python + " " + kPlotScript + " failed (exit status " + std::to_string(rc) + ")";
+  return false;
 }
 
 }  // namespace magstride::eval

@@ -148,6 +148,99 @@ double step_length_m(double speed_mps) {
 
 }  // namespace
 
+namespace {
+
+// A command's numbers (the name's word and the stairs' direction are not).
+bool line_numbers(const std::vector<std::string>& tok, std::vector<double>& num, std::string& why) {
+  const std::string& cmd = tok[0];
+  for (size_t i = 1; i < tok.size(); ++i) {
+    double v;
+    if (cmd == "name" || (cmd == "stairs" && i == 1)) continue;
+    if (!parse_number(tok[i], v)) {
+      why = "not a number: '" + tok[i] + "'";
+      return false;
+    }
+    num.push_back(v);
+  }
+  return true;
+}
+
+bool takes(const std::string& cmd, const std::vector<double>& num, size_t n, std::string& why) {
+  if (num.size() == n) return true;
+  why = "'" + cmd + "' takes " + std::to_string(n) + " number(s)";
+  return false;
+}
+
+bool refuse(std::string& why, const std::string& msg) {
+  why = msg;
+  return false;
+}
+
+// name, rate_hz and speed: they set the scenario or the speed of the commands after them.
+bool parse_setting(const std::vector<std::string>& tok, const std::vector<double>& num, Scenario& out,
+                   double& speed_mps, std::string& why) {
+  const std::string& cmd = tok[0];
+  if (cmd == "name") {
+    if (tok.size() != 2) return refuse(why, "'name' takes one word");
+    out.name = tok[1];
+  } else if (cmd == "rate_hz") {
+    if (!takes(cmd, num, 1, why)) return false;
+    if (num[0] < 50 || num[0] > 4000) return refuse(why, "rate_hz must be in [50, 4000]");
+    out.rate_hz = num[0];
+  } else {
+    if (!takes(cmd, num, 1, why)) return false;
+    if (num[0] < 0.2 || num[0] > 3.0) return refuse(why, "speed must be in [0.2, 3] m/s");
+    speed_mps = num[0];
+  }
+  return true;
+}
+
+bool parse_stairs(const std::vector<std::string>& tok, const std::vector<double>& num, RoutePrimitive& p,
+                  std::string& why) {
+  if (tok.size() != 5 || (tok[1] != "up" && tok[1] != "down"))
+    return refuse(why, "usage: stairs up|down COUNT RISE_M RUN_M");
+  if (num[0] < 1 || num[0] != std::floor(num[0])) return refuse(why, "stair count must be a positive integer");
+  if (num[1] <= 0 || num[1] > 0.25) return refuse(why, "stair rise must be in (0, 0.25] m");
+  if (num[2] < 0.2 || num[2] > 0.45) return refuse(why, "stair run must be in [0.2, 0.45] m");
+  p.kind = RoutePrimitive::kStairs;
+  p.stair_count = int(num[0]);
+  p.stair_rise_m = tok[1] == "up" ? num[1] : -num[1];
+  p.stair_run_m = num[2];
+  p.length_m = p.stair_count * p.stair_run_m;
+  return true;
+}
+
+// stand, walk, turn and stairs: one piece of the route each.
+bool parse_route_command(const std::vector<std::string>& tok, const std::vector<double>& num, RoutePrimitive& p,
+                         std::string& why) {
+  const std::string& cmd = tok[0];
+  if (cmd == "stand") {
+    if (!takes(cmd, num, 1, why)) return false;
+    if (num[0] < 0) return refuse(why, "stand time must be >= 0");
+    p.kind = RoutePrimitive::kStand;
+    p.stand_s = num[0];
+  } else if (cmd == "walk") {
+    if (!takes(cmd, num, 1, why)) return false;
+    if (num[0] <= 0) return refuse(why, "walk length must be > 0");
+    p.kind = RoutePrimitive::kLine;
+    p.length_m = num[0];
+  } else if (cmd == "turn") {
+    if (!takes(cmd, num, 2, why)) return false;
+    if (num[1] < 0.3) return refuse(why, "turn radius must be >= 0.3 m");
+    p.kind = RoutePrimitive::kArc;
+    p.length_m = std::fabs(num[0]) * kDeg * num[1];
+    p.curvature_1pm = (num[0] >= 0 ? 1.0 : -1.0) / num[1];
+    if (p.length_m <= 0) return refuse(why, "turn angle must not be 0");
+  } else if (cmd == "stairs") {
+    return parse_stairs(tok, num, p, why);
+  } else {
+    return refuse(why, "unknown command '" + cmd + "' (name, rate_hz, speed, stand, walk, turn, stairs)");
+  }
+  return true;
+}
+
+}  // namespace
+
 bool parse_scenario_text(const std::string& text, const std::string& origin, Scenario& out,
                          std::string& error) {
   out = Scenario();
@@ -164,69 +257,17 @@ bool parse_scenario_text(const std::string& text, const std::string& origin, Sce
     std::string t;
     while (ls >> t) tok.push_back(t);
     if (tok.empty()) continue;
-    const std::string& cmd = tok[0];
     std::vector<double> num;
-    for (size_t i = 1; i < tok.size(); ++i) {
-      double v;
-      if (cmd == "name" || (cmd == "stairs" && i == 1)) continue;
-      if (!parse_number(tok[i], v)) return fail(error, origin, lineno, "not a number: '" + tok[i] + "'");
-      num.push_back(v);
+    std::string why;
+    if (!line_numbers(tok, num, why)) return fail(error, origin, lineno, why);
+    if (tok[0] == "name" || tok[0] == "rate_hz" || tok[0] == "speed") {
+      if (!parse_setting(tok, num, out, speed, why)) return fail(error, origin, lineno, why);
+      continue;
     }
-    auto want = [&](size_t n) {
-      if (num.size() != n) {
-        fail(error, origin, lineno, "'" + cmd + "' takes " + std::to_string(n) + " number(s)");
-        return false;
-      }
-      return true;
-    };
     RoutePrimitive p;
     p.source_line = lineno;
     p.speed_mps = speed;
-    if (cmd == "name") {
-      if (tok.size() != 2) return fail(error, origin, lineno, "'name' takes one word");
-      out.name = tok[1];
-      continue;
-    } else if (cmd == "rate_hz") {
-      if (!want(1)) return false;
-      if (num[0] < 50 || num[0] > 4000) return fail(error, origin, lineno, "rate_hz must be in [50, 4000]");
-      out.rate_hz = num[0];
-      continue;
-    } else if (cmd == "speed") {
-      if (!want(1)) return false;
-      if (num[0] < 0.2 || num[0] > 3.0) return fail(error, origin, lineno, "speed must be in [0.2, 3] m/s");
-      speed = num[0];
-      continue;
-    } else if (cmd == "stand") {
-      if (!want(1)) return false;
-      if (num[0] < 0) return fail(error, origin, lineno, "stand time must be >= 0");
-      p.kind = RoutePrimitive::kStand;
-      p.stand_s = num[0];
-    } else if (cmd == "walk") {
-      if (!want(1)) return false;
-      if (num[0] <= 0) return fail(error, origin, lineno, "walk length must be > 0");
-      p.kind = RoutePrimitive::kLine;
-      p.length_m = num[0];
-    } else if (cmd == "turn") {
-      if (!want(2)) return false;
-      if (num[1] < 0.3) return fail(error, origin, lineno, "turn radius must be >= 0.3 m");
-      p.kind = RoutePrimitive::kArc;
-      p.length_m = std::fabs(num[0]) * kDeg * num[1];
-      p.curvature_1pm = (num[0] >= 0 ? 1.0 : -1.0) / num[1];
-      if (p.length_m <= 0) return fail(error, origin, lineno, "turn angle must not be 0");
-    } else if (cmd == "stairs") {
-      if (tok.size() != 5 || (tok[1] != "up" && tok[1] != "down"))
-        return fail(error, origin, lineno, "usage: stairs up|down COUNT RISE_M RUN_M");
-      if (num[0] < 1 || num[0] != std::floor(num[0])) return fail(error, origin, lineno, "stair count must be a positive integer");
-      if (num[1] <= 0 || num[1] > 0.25) return fail(error, origin, lineno, "stair rise must be in (0, 0.25] m");
-      if (num[2] < 0.2 || num[2] > 0.45) return fail(error, origin, lineno, "stair run must be in [0.2, 0.45] m");
-      p.kind = RoutePrimitive::kStairs;
-      p.stair_count = int(num[0]);
-      p.stair_rise_m = tok[1] == "up" ? num[1] : -num[1];
-      p.stair_run_m = num[2];
-      p.length_m = p.stair_count * p.stair_run_m;
-    } else {
-      return fail(error, origin, lineno, "unknown command '" + cmd + "' (name, rate_hz, speed, stand, walk, turn, stairs)");
-    }
+    if (!parse_route_command(tok, num, p, why)) return fail(error, origin, lineno, why);
     out.route.push_back(p);
   }
   if (out.route.empty()) return fail(error, origin, lineno, "scenario has no route commands");
@@ -245,6 +286,123 @@ bool parse_scenario(const std::string& path, Scenario& out, std::string& error) 
   return parse_scenario_text(ss.str(), path, out, error);
 }
 
+namespace {
+
+// Lays both feet's footprints and step timings along the centre line, one
+// step at a time, alternating feet (the trailing foot moves).
+class StepPlanner {
+ public:
+  StepPlanner(const CentreLine& line, const GaitParams& params, Rng& rng) : line_(line), params_(params), rng_(rng) {
+    for (int f = 0; f < 2; ++f) footprint(f, 0.0, 0.0, 0.0, heel_[f], yaw_[f]);
+  }
+  const Eigen::Vector3d& heel(int foot) const { return heel_[foot]; }
+  double yaw(int foot) const { return yaw_[foot]; }
+  double time_s() const { return t_; }
+  std::array<std::vector<FootMotion>, 2>& motions() { return motions_; }
+
+  // Steps along one line, arc or flight of stairs from s_start_m to s_end_m.
+  void walk(const RoutePrimitive& p, double s_start_m, double s_end_m) {
+    if (p.kind == RoutePrimitive::kStairs) {
+      const double period = params_.stair_step_period_s * (p.stair_rise_m < 0 ? 0.9 : 1.0);
+      for (int j = 1; j <= p.stair_count; ++j) step(mover(), s_start_m + (j - 0.5) * p.stair_run_m, period, false);
+      return;
+    }
+    const double s_lead = std::max(s_foot_[0], s_foot_[1]);
+    const double L = s_end_m - s_lead;
+    if (!(L > 1e-6)) return;
+    const int n = std::max(1, int(std::lround(L / step_length_m(p.speed_mps))));
+    const double ds = L / n;
+    for (int i = 1; i <= n; ++i) step(mover(), s_lead + i * ds, ds / p.speed_mps, false);
+  }
+  void stand(double stand_s) {
+    close_feet();
+    t_ += stand_s;
+  }
+  // Brings the trailing foot beside the other.
+  void close_feet() {
+    if (std::fabs(s_foot_[0] - s_foot_[1]) > 1e-9) {
+      const int mover = s_foot_[0] < s_foot_[1] ? 0 : 1;
+      step(mover, s_foot_[1 - mover], last_period_, true);
+      // Let the closing motion finish before the stand starts counting.
+      t_ += (params_.motion_fraction - 1.0) * last_period_;
+    }
+  }
+
+ private:
+  void footprint(int foot, double s, double lateral_jitter, double yaw_jitter, Eigen::Vector3d& heel,
+                 double& yaw) const {
+    double x, y, h, z;
+    line_.at(s, x, y, h, z);
+    const double side = foot == 0 ? 1.0 : -1.0;  // left foot on the left
+    const double off = side * (0.5 * params_.lateral_spacing_m + lateral_jitter);
+    heel = Eigen::Vector3d(x - off * std::sin(h), y + off * std::cos(h), z);
+    yaw = h + yaw_jitter;
+  }
+  int mover() const {
+    if (std::fabs(s_foot_[0] - s_foot_[1]) < 1e-9) return next_foot_;
+    return s_foot_[0] < s_foot_[1] ? 0 : 1;
+  }
+  void step(int mover, double target_s, double period, bool closing) {
+    const double jt = 1.0 + rng_.normal(params_.step_jitter);
+    const double p = period * std::clamp(jt, 0.8, 1.2);
+    // Yaw jitter first, then lateral: a seed's walk depends on the order,
+    // so it is fixed here rather than left to a call's argument evaluation.
+    const double yaw_jitter_rad = rng_.normal(1.5 * kDeg);
+    const double lateral_jitter_m = closing ? 0.0 : rng_.normal(0.01);
+    Eigen::Vector3d to;
+    double to_yaw;
+    footprint(mover, target_s, lateral_jitter_m, yaw_jitter_rad, to, to_yaw);
+    FootMotion m;
+    m.t_start_s = t_;
+    m.duration_s = params_.motion_fraction * p;
+    m.heel_from_m = heel_[mover];
+    m.heel_to_m = to;
+    m.yaw_from_rad = yaw_[mover];
+    m.yaw_to_rad = yaw_[mover] + wrap_pi(to_yaw - yaw_[mover]);
+    const double scale = closing ? 0.6 : 1.0;
+    m.clearance_m = params_.clearance_m * scale * (1.0 + rng_.normal(0.1));
+    m.toe_off_pitch_rad = params_.toe_off_pitch_rad * scale * (1.0 + rng_.normal(0.08));
+    m.heel_strike_pitch_rad = params_.heel_strike_pitch_rad * scale * (1.0 + rng_.normal(0.08));
+    m.roll_rad = params_.roll_rad * (1.0 + rng_.normal(0.2)) * (mover == 0 ? -1.0 : 1.0);
+    m.heel_rise_pitch_rad = params_.heel_rise_pitch_rad * scale;
+    m.heel_rise_exit_rate_radps =
+        params_.heel_rise_s > 0.0 ? params_.heel_rise_exit_factor * m.heel_rise_pitch_rad / params_.heel_rise_s : 0.0;
+    m.stance_roll_rad = params_.stance_roll_rad * scale;
+    motions_[mover].push_back(m);
+    heel_[mover] = to;
+    yaw_[mover] = m.yaw_to_rad;
+    s_foot_[mover] = target_s;
+    t_ += p;
+    last_period_ = p;
+    next_foot_ = 1 - mover;
+  }
+
+  const CentreLine& line_;
+  const GaitParams& params_;
+  Rng& rng_;
+  std::array<std::vector<FootMotion>, 2> motions_;
+  std::array<double, 2> s_foot_{0.0, 0.0};  // where along the centre line each foot stands
+  std::array<Eigen::Vector3d, 2> heel_;
+  std::array<double, 2> yaw_{};
+  double t_ = params_.start_still_s;
+  int next_foot_ = 1;  // the right foot leads off
+  double last_period_ = 0.55;
+};
+
+// Walking rests are rolled through from landing to heel rise; a longer
+// rest (a stand) rolls only in its last stance_roll_max_s, from still.
+void link_stance_rolls(std::vector<FootMotion>& ms, double stance_roll_max_s) {
+  for (size_t k = 1; k < ms.size(); ++k) {
+    const double rest = ms[k].t_start_s - (ms[k - 1].t_start_s + ms[k - 1].duration_s);
+    if (ms[k].stance_roll_rad != 0.0 && rest > 0.0 && rest <= stance_roll_max_s) {
+      ms[k].roll_entry_rate_radps = ms[k].stance_roll_rad / rest;
+      ms[k - 1].landing_exit_rate_radps = ms[k].roll_entry_rate_radps;
+    }
+  }
+}
+
+}  // namespace
+
 GaitPlan::GaitPlan(const Scenario& scenario, const GaitParams& params, double initial_heading_rad,
                    Rng rng)
     : params_(params) {
@@ -255,110 +413,25 @@ GaitPlan::GaitPlan(const Scenario& scenario, const GaitParams& params, double in
   }
   route_length_m_ = line.end_s();
 
-  auto footprint = [&](int foot, double s, double lateral_jitter, double yaw_jitter,
-                       Eigen::Vector3d& heel, double& yaw) {
-    double x, y, h, z;
-    line.at(s, x, y, h, z);
-    const double side = foot == 0 ? 1.0 : -1.0;  // left foot on the left
-    const double off = side * (0.5 * params_.lateral_spacing_m + lateral_jitter);
-    heel = Eigen::Vector3d(x - off * std::sin(h), y + off * std::cos(h), z);
-    yaw = h + yaw_jitter;
-  };
-
-  std::array<double, 2> s_foot{0.0, 0.0};
-  std::array<Eigen::Vector3d, 2> heel;
-  std::array<double, 2> yaw{};
+  StepPlanner planner(line, params_, rng);
   for (int f = 0; f < 2; ++f) {
-    footprint(f, 0.0, 0.0, 0.0, heel[f], yaw[f]);
-    initial_heel_[f] = heel[f];
-    initial_yaw_[f] = yaw[f];
+    initial_heel_[f] = planner.heel(f);
+    initial_yaw_[f] = planner.yaw(f);
   }
-  double t = params_.start_still_s;
-  int next_foot = 1;  // the right foot leads off
-  double last_period = 0.55;
-
-  auto step = [&](int mover, double target_s, double period, bool closing) {
-    const double jt = 1.0 + rng.normal(params_.step_jitter);
-    const double p = period * std::clamp(jt, 0.8, 1.2);
-    Eigen::Vector3d to;
-    double to_yaw;
-    footprint(mover, target_s, closing ? 0.0 : rng.normal(0.01), rng.normal(1.5 * kDeg), to, to_yaw);
-    FootMotion m;
-    m.t_start_s = t;
-    m.duration_s = params_.motion_fraction * p;
-    m.heel_from_m = heel[mover];
-    m.heel_to_m = to;
-    m.yaw_from_rad = yaw[mover];
-    m.yaw_to_rad = yaw[mover] + wrap_pi(to_yaw - yaw[mover]);
-    const double scale = closing ? 0.6 : 1.0;
-    m.clearance_m = params_.clearance_m * scale * (1.0 + rng.normal(0.1));
-    m.toe_off_pitch_rad = params_.toe_off_pitch_rad * scale * (1.0 + rng.normal(0.08));
-    m.heel_strike_pitch_rad = params_.heel_strike_pitch_rad * scale * (1.0 + rng.normal(0.08));
-    m.roll_rad = params_.roll_rad * (1.0 + rng.normal(0.2)) * (mover == 0 ? -1.0 : 1.0);
-    m.heel_rise_pitch_rad = params_.heel_rise_pitch_rad * scale;
-    m.heel_rise_exit_rate_radps =
-        params_.heel_rise_s > 0.0 ? params_.heel_rise_exit_factor * m.heel_rise_pitch_rad / params_.heel_rise_s : 0.0;
-    m.stance_roll_rad = params_.stance_roll_rad * scale;
-    motions_[mover].push_back(m);
-    heel[mover] = to;
-    yaw[mover] = m.yaw_to_rad;
-    s_foot[mover] = target_s;
-    t += p;
-    last_period = p;
-    next_foot = 1 - mover;
-  };
-  auto mover_for = [&]() {
-    if (std::fabs(s_foot[0] - s_foot[1]) < 1e-9) return next_foot;
-    return s_foot[0] < s_foot[1] ? 0 : 1;
-  };
-  auto close_feet = [&]() {
-    if (std::fabs(s_foot[0] - s_foot[1]) > 1e-9) {
-      const int mover = s_foot[0] < s_foot[1] ? 0 : 1;
-      step(mover, s_foot[1 - mover], last_period, true);
-      // Let the closing motion finish before the stand starts counting.
-      t += (params_.motion_fraction - 1.0) * last_period;
-    }
-  };
-
   double s_prim_start = 0.0;
   for (const auto& p : scenario.route) {
     if (p.kind == RoutePrimitive::kStand) {
-      close_feet();
-      t += p.stand_s;
+      planner.stand(p.stand_s);
       continue;
     }
     const double s_end = s_prim_start + p.length_m;
-    if (p.kind == RoutePrimitive::kStairs) {
-      const double period = params_.stair_step_period_s * (p.stair_rise_m < 0 ? 0.9 : 1.0);
-      for (int j = 1; j <= p.stair_count; ++j) {
-        step(mover_for(), s_prim_start + (j - 0.5) * p.stair_run_m, period, false);
-      }
-    } else {
-      const double s_lead = std::max(s_foot[0], s_foot[1]);
-      const double L = s_end - s_lead;
-      if (L > 1e-6) {
-        const int n = std::max(1, int(std::lround(L / step_length_m(p.speed_mps))));
-        const double ds = L / n;
-        for (int i = 1; i <= n; ++i) {
-          step(mover_for(), s_lead + i * ds, ds / p.speed_mps, false);
-        }
-      }
-    }
+    planner.walk(p, s_prim_start, s_end);
     s_prim_start = s_end;
   }
-  close_feet();
-  duration_s_ = t + 0.5;
-
-  // Walking rests are rolled through from landing to heel rise; a longer
-  // rest (a stand) rolls only in its last stance_roll_max_s, from still.
-  for (auto& ms : motions_)
-    for (size_t k = 1; k < ms.size(); ++k) {
-      const double rest = ms[k].t_start_s - (ms[k - 1].t_start_s + ms[k - 1].duration_s);
-      if (ms[k].stance_roll_rad != 0.0 && rest > 0.0 && rest <= params_.stance_roll_max_s) {
-        ms[k].roll_entry_rate_radps = ms[k].stance_roll_rad / rest;
-        ms[k - 1].landing_exit_rate_radps = ms[k].roll_entry_rate_radps;
-      }
-    }
+  planner.close_feet();
+  duration_s_ = planner.time_s() + 0.5;
+  motions_ = std::move(planner.motions());
+  for (auto& ms : motions_) link_stance_rolls(ms, params_.stance_roll_max_s);
 }
 
 int GaitPlan::motion_index(int foot, double t_s) const {
@@ -371,93 +444,116 @@ int GaitPlan::motion_index(int foot, double t_s) const {
   return -1;
 }
 
+namespace {
+
+// How a foot at rest turns before its next motion: the mid-stance roll, then
+// the heel rise; pitch about a contact (contact_x, 0, 0) on the ground.
+struct StanceTurn {
+  Jet2 pitch{0.0};
+  Jet2 contact_x{0.0};
+  bool moving = false, heel_rising = false;
+};
+
+StanceTurn stance_turn(const GaitParams& params, const FootMotion& next, double rest_start_s, double t_s) {
+  const double L = params.foot_length_m;
+  StanceTurn turn;
+  turn.contact_x = Jet2(L);
+  const double t_motion = next.t_start_s;
+  const double t_rise = t_motion - params.heel_rise_s;
+  const double entry = next.roll_entry_rate_radps;
+  const double t_roll = entry > 0.0 ? rest_start_s : std::max(rest_start_s, t_motion - params.stance_roll_max_s);
+  if (next.stance_roll_rad != 0.0 && t_motion > t_roll && t_s > t_roll) {
+    // Pitch 0 -> stance_roll by the motion's start, entered at the rate
+    // the landing left it with (or from still), the contact from
+    // the heel to the forefoot by the heel rise's start; C2 throughout.
+    const double span = t_motion - t_roll;
+    const Jet2 sr((t_s - t_roll) / span, 1.0 / span, 0.0);
+    turn.pitch += next.stance_roll_rad * h5(sr) + (entry * span) * hv(sr);
+    if (t_rise > t_roll && t_s < t_rise) {
+      const double cspan = t_rise - t_roll;
+      turn.contact_x = L * smoothstep7(Jet2((t_s - t_roll) / cspan, 1.0 / cspan, 0.0));
+    }
+    turn.moving = true;
+  }
+  const double u = params.heel_rise_s > 0.0 ? (t_s - t_rise) / params.heel_rise_s : 0.0;
+  if (u > 0.0 && next.heel_rise_pitch_rad != 0.0) {
+    // Pitch about the toe, 0 -> heel_rise_pitch from rest, ending at
+    // the exit rate with zero acceleration (C2 with rest before and with
+    // the motion, which starts there turning at that rate). The ramp
+    // only acts near the end (u^8), so the rise starts as slowly as
+    // without it; the rate stays >= 0 throughout (checked numerically
+    // for factors up to 2).
+    const Jet2 uj(u, 1.0 / params.heel_rise_s, 0.0);
+    turn.pitch += next.heel_rise_pitch_rad * smoothstep7(uj) +
+                  (next.heel_rise_exit_rate_radps * params.heel_rise_s) * exit_ramp(uj);
+    turn.moving = turn.heel_rising = true;
+  }
+  return turn;
+}
+
+}  // namespace
+
 FootPose GaitPlan::pose(int foot, double t_s, const Eigen::Vector3d& r_point_foot,
                         const Eigen::Matrix3d& R_foot_from_body) const {
   const int mi = motion_index(foot, t_s);
+  if (mi < 0) return pose_at_rest(foot, t_s, r_point_foot, R_foot_from_body);
+  return pose_in_motion(motions_[foot][size_t(mi)], t_s, r_point_foot, R_foot_from_body);
+}
+
+FootPose GaitPlan::pose_at_rest(int foot, double t_s, const Eigen::Vector3d& r_point_foot,
+                                const Eigen::Matrix3d& R_foot_from_body) const {
   const auto& ms = motions_[foot];
   FootPose out;
-  if (mi < 0) {
-    // At rest on the footprint of the last motion that ended before t.
-    Eigen::Vector3d heel = initial_heel_[foot];
-    double yaw = initial_yaw_[foot];
-    double rest_start_s = 0.0;
-    for (size_t k = cursor_[foot] + 1; k-- > 0;) {
-      if (k < ms.size() && ms[k].t_start_s + ms[k].duration_s < t_s) {
-        heel = ms[k].heel_to_m;
-        yaw = ms[k].yaw_to_rad;
-        rest_start_s = ms[k].t_start_s + ms[k].duration_s;
-        out.heel_strike_time_s = ms[k].t_start_s + 0.85 * ms[k].duration_s;
-        break;
-      }
+  // At rest on the footprint of the last motion that ended before t.
+  Eigen::Vector3d heel = initial_heel_[foot];
+  double yaw = initial_yaw_[foot];
+  double rest_start_s = 0.0;
+  for (size_t k = cursor_[foot] + 1; k-- > 0;) {
+    if (k < ms.size() && ms[k].t_start_s + ms[k].duration_s < t_s) {
+      heel = ms[k].heel_to_m;
+      yaw = ms[k].yaw_to_rad;
+      rest_start_s = ms[k].t_start_s + ms[k].duration_s;
+      out.heel_strike_time_s = ms[k].t_start_s + 0.85 * ms[k].duration_s;
+      break;
     }
-    const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    // The motion to come, if its mid-stance roll or heel rise has begun.
-    const FootMotion* next = nullptr;
-    for (size_t k = cursor_[foot]; k < ms.size() && k <= cursor_[foot] + 1; ++k)
-      if (ms[k].t_start_s > t_s) {
-        next = &ms[k];
-        break;
-      }
-    const double L = params_.foot_length_m;
-    Jet2 pitch(0.0);
-    Jet2 contact_x(L);  // the foot turns about (contact_x, 0, 0), on the ground
-    bool moving = false, heel_rising = false;
-    if (next) {
-      const double t_motion = next->t_start_s;
-      const double t_rise = t_motion - params_.heel_rise_s;
-      const double entry = next->roll_entry_rate_radps;
-      const double t_roll = entry > 0.0 ? rest_start_s : std::max(rest_start_s, t_motion - params_.stance_roll_max_s);
-      if (next->stance_roll_rad != 0.0 && t_motion > t_roll && t_s > t_roll) {
-        // Pitch 0 -> stance_roll by the motion's start, entered at the rate
-        // the landing left it with (or from still), the contact from
-        // the heel to the forefoot by the heel rise's start; C2 throughout.
-        const double span = t_motion - t_roll;
-        const Jet2 sr((t_s - t_roll) / span, 1.0 / span, 0.0);
-        pitch += next->stance_roll_rad * h5(sr) + (entry * span) * hv(sr);
-        if (t_rise > t_roll && t_s < t_rise) {
-          const double cspan = t_rise - t_roll;
-          contact_x = L * smoothstep7(Jet2((t_s - t_roll) / cspan, 1.0 / cspan, 0.0));
-        }
-        moving = true;
-      }
-      const double u = params_.heel_rise_s > 0.0 ? (t_s - t_rise) / params_.heel_rise_s : 0.0;
-      if (u > 0.0 && next->heel_rise_pitch_rad != 0.0) {
-        // Pitch about the toe, 0 -> heel_rise_pitch from rest, ending at
-        // the exit rate with zero acceleration (C2 with rest before and with
-        // the motion, which starts there turning at that rate). The ramp
-        // only acts near the end (u^8): the rise's slow start is as it was;
-        // the rate stays >= 0 throughout (checked numerically for factors
-        // up to 2).
-        const Jet2 uj(u, 1.0 / params_.heel_rise_s, 0.0);
-        pitch += next->heel_rise_pitch_rad * smoothstep7(uj) +
-                 (next->heel_rise_exit_rate_radps * params_.heel_rise_s) * exit_ramp(uj);
-        moving = heel_rising = true;
-      }
+  }
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  // The motion to come, if its mid-stance roll or heel rise has begun.
+  const FootMotion* next = nullptr;
+  for (size_t k = cursor_[foot]; k < ms.size() && k <= cursor_[foot] + 1; ++k)
+    if (ms[k].t_start_s > t_s) {
+      next = &ms[k];
+      break;
     }
-    if (moving) {
-      // Rolling: the contact's point on the sole and on the ground move
-      // together, so the foot point r sits at G + R (r - c).
-      const JMat3 Rj = rot_z(Jet2(yaw)) * rot_y(pitch);
-      const Jet2 cy = Jet2(std::cos(yaw)), sy = Jet2(std::sin(yaw));
-      const JVec3 ground{Jet2(heel.x()) + cy * contact_x, Jet2(heel.y()) + sy * contact_x, Jet2(heel.z())};
-      const JVec3 rel{Jet2(r_point_foot.x()) - contact_x, Jet2(r_point_foot.y()), Jet2(r_point_foot.z())};
-      const JVec3 p = ground + Rj * rel;
-      set_moving_pose(p, Rj, R_foot_from_body, out);
-      // The truth's stance label: on the ground at rest, rolling included
-      // (it is the stance phase; its small motion is what the ZUPTs get
-      // wrong), the heel rise excluded (the push-off has begun).
-      out.still = !heel_rising;
-      return out;
-    }
-    out.pos_m = heel + R * r_point_foot;
-    out.vel_mps.setZero();
-    out.accel_mps2.setZero();
-    out.R_world_from_body = R * R_foot_from_body;
-    out.omega_b_radps.setZero();
-    out.still = true;
+  const StanceTurn turn = next ? stance_turn(params_, *next, rest_start_s, t_s) : StanceTurn();
+  if (turn.moving) {
+    // Rolling: the contact's point on the sole and on the ground move
+    // together, so the foot point r sits at G + R (r - c).
+    const Jet2& contact_x = turn.contact_x;
+    const JMat3 Rj = rot_z(Jet2(yaw)) * rot_y(turn.pitch);
+    const Jet2 cy = Jet2(std::cos(yaw)), sy = Jet2(std::sin(yaw));
+    const JVec3 ground{Jet2(heel.x()) + cy * contact_x, Jet2(heel.y()) + sy * contact_x, Jet2(heel.z())};
+    const JVec3 rel{Jet2(r_point_foot.x()) - contact_x, Jet2(r_point_foot.y()), Jet2(r_point_foot.z())};
+    const JVec3 p = ground + Rj * rel;
+    set_moving_pose(p, Rj, R_foot_from_body, out);
+    // The truth's stance label: on the ground at rest, rolling included
+    // (it is the stance phase; its small motion is what the ZUPTs get
+    // wrong), the heel rise excluded (the push-off has begun).
+    out.still = !turn.heel_rising;
     return out;
   }
-  const FootMotion& m = ms[size_t(mi)];
+  out.pos_m = heel + R * r_point_foot;
+  out.vel_mps.setZero();
+  out.accel_mps2.setZero();
+  out.R_world_from_body = R * R_foot_from_body;
+  out.omega_b_radps.setZero();
+  out.still = true;
+  return out;
+}
+
+FootPose GaitPlan::pose_in_motion(const FootMotion& m, double t_s, const Eigen::Vector3d& r_point_foot,
+                                  const Eigen::Matrix3d& R_foot_from_body) const {
+  FootPose out;
   out.heel_strike_time_s = m.t_start_s + 0.85 * m.duration_s;
   const Jet2 tau((t_s - m.t_start_s) / m.duration_s, 1.0 / m.duration_s, 0.0);
   const Jet2 h = smoothstep7(tau);

@@ -68,11 +68,11 @@ struct GaitParams {
   double heel_rise_s = 0.15;          // how long before the motion it begins
   // The heel rise may hand its rate on to the push-off: it then ends turning
   // at heel_rise_exit_factor x its mean rate (0.10 / 0.15 s: 1.3 rad/s with
-  // 2), and the motion starts at that rate. With 0 (the default, as before)
-  // the foot stops an instant between heel rise and toe-off, which a real
-  // foot does not: a detector finds a 40 ms "stance" there after 12 of 54
-  // stances of straight59 seed 48, on the OpenShoe loops after 1 of 50.
-  // Measured, not adopted yet (docs/simulator.md, "Heel rise to toe-off").
+  // 2), and the motion starts at that rate. With 0 (the default) the foot
+  // stops an instant between heel rise and toe-off, which a real foot does
+  // not: a detector finds a 40 ms "stance" there after 12 of 54 stances of
+  // straight59 seed 48, on the OpenShoe loops after 1 of 50. Measured and
+  // left off by default (docs/simulator.md, "Heel rise to toe-off").
   double heel_rise_exit_factor = 0.0;
   // Mid-stance roll. Real feet that a detector holds still are not still:
   // on the OpenShoe loops they pitch toe-down by a median 0.043 rad over the
@@ -87,8 +87,8 @@ struct GaitParams {
   // motion ends turning about the heel: the same point keeps the velocity
   // continuous), to the forefoot, which it reaches when the heel rise
   // begins. The sole's curvature that would make this an exact roll (a few
-  // millimetres) is not modelled. 0 turns it off (the model before
-  // 2026-12-14, sixth session).
+  // millimetres) is not modelled. 0 turns it off: a stance that is still
+  // until the heel rise.
   double stance_roll_rad = 0.043;
   double stance_roll_max_s = 0.5;
   double motion_fraction = 1.12;    // foot motion time / step period
@@ -147,6 +147,13 @@ class GaitPlan {
   const GaitParams& params() const { return params_; }
 
  private:
+  // Between motions (the mid-stance roll and the heel rise included) and
+  // during motion m.
+  FootPose pose_at_rest(int foot, double t_s, const Eigen::Vector3d& r_point_foot,
+                        const Eigen::Matrix3d& R_foot_from_body) const;
+  FootPose pose_in_motion(const FootMotion& m, double t_s, const Eigen::Vector3d& r_point_foot,
+                          const Eigen::Matrix3d& R_foot_from_body) const;
+
   GaitParams params_;
   std::array<std::vector<FootMotion>, 2> motions_;
   std::array<Eigen::Vector3d, 2> initial_heel_;

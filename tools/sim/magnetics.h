@@ -1,7 +1,7 @@
 // The simulator's true magnetic world: Earth field, indoor anomalies from
 // ferrous structure (dipoles under the floor along the route), and the boot
 // magnet as a finite cylinder (a dense sum of dipoles over its volume; the
-// estimator will assume a point dipole).
+// estimator assumes a point dipole).
 #pragma once
 
 #include <vector>

@@ -11,7 +11,7 @@
 
 #include <Eigen/Core>
 
-#include "tools/sim/params_file.h"
+#include "tools/common/params_file.h"
 #include "tools/sim/random.h"
 
 namespace magstride::sim {

@@ -20,6 +20,9 @@
 #include <linux/can.h>
 #include <linux/can/raw.h>
 
+#include <CLI/CLI.hpp>
+
+#include "common/pipeline/pipeline_defaults.h"
 #include "common/protocol/candump_log.h"
 #include "common/protocol/sil_stream.h"
 #include "firmware/app/nav_app.h"
@@ -29,37 +32,67 @@ using namespace magstride;
 
 namespace {
 
-const char* kUsage = R"(usage: magstride-fw-posix --input STREAM.bin [--output FRAMES.log] [options]
-
-Runs the firmware application on a SIL stream (see magstride-sil-pack) and
-writes its CAN frames as a candump log (can-utils `candump -l` format).
-
-  --input FILE      SIL stream ('-': standard input, e.g. a pipe from a
-                    program that joins streams, as tools/soak does)
-  --output FILE     candump log (written atomically; '-' for stdout)
-  --iface NAME      interface name written in the log (default can0)
-  --socketcan NAME  also send every frame on this SocketCAN interface
-  --node N          CAN node id, 0..63 (default 1): one per boot pair on a bus
-  --hardware-id X   the board id the Identity frame reports (default 0x4D530000
-                    + node: "MS" and the node, for the posix build)
-  --summary-json F  at the end, one JSON object (written atomically):
-                    samples, frames, fits_applied, missed_deadlines (cycles
-                    whose own wall-clock time, the stream's read excluded,
-                    exceeded the sample period; a shared machine's
-                    preemption counts), max_cycle_us, and the same by the
-                    thread's CPU time (missed_deadlines_cpu,
-                    max_cycle_cpu_us), max_fit_us,
-                    max_stack_bytes (the app loop's deepest stack below its
-                    thread's entry, x86-64, from a painted 1 MiB stack),
-                    fault_flags, and per foot the sample screen's counters,
-                    numeric_resets and non_finite_outputs
-  --quiet           no summary on stderr
-  -h, --help        this text
-)";
-
 [[noreturn]] void die(const std::string& m, int code = 2) {
   std::fprintf(stderr, "magstride-fw-posix: %s\n", m.c_str());
   std::exit(code);
+}
+
+struct PosixOptions {
+  std::string input, output, iface = "can0", socketcan, summary_json;
+  bool quiet = false;
+  long node = 1;
+  long long hardware_id = -1;  // < 0: 0x4D530000 + node
+};
+
+// The executable is a host process and may throw: only the libraries it
+// links (the app and the pipeline) are built without exceptions. Exits with
+// 0 after --help, 2 on bad usage.
+PosixOptions parse_options(int argc, char** argv) {
+  CLI::App app{
+      "Runs the firmware application on a SIL stream (see magstride-sil-pack) and\n"
+      "writes its CAN frames as a candump log (can-utils `candump -l` format).",
+      "magstride-fw-posix"};
+  app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  app.get_formatter()->column_width(20);
+  PosixOptions o;
+  app.add_option("--input", o.input,
+                 "SIL stream ('-': standard input, e.g. a pipe from a\n"
+                 "program that joins streams, as tools/soak does)")
+      ->type_name("FILE")
+      ->required();
+  app.add_option("--output", o.output, "candump log (written atomically; '-' for stdout)")->type_name("FILE");
+  app.add_option("--iface", o.iface, "interface name written in the log (default can0)")->type_name("NAME");
+  app.add_option("--socketcan", o.socketcan, "also send every frame on this SocketCAN interface")->type_name("NAME");
+  app.add_option("--node", o.node, "CAN node id, 0..63 (default 1): one per boot pair on a bus")
+      ->type_name("N")
+      ->check(CLI::Range(0L, long(can::kNodeCount - 1)));
+  app.add_option("--hardware-id", o.hardware_id,
+                 "the board id the Identity frame reports (default 0x4D530000\n"
+                 "+ node: \"MS\" and the node, for the posix build)")
+      ->type_name("X")
+      ->check(CLI::Range(0LL, 0xFFFFFFFFLL).description("32-bit"));
+  app.add_option("--summary-json", o.summary_json,
+                 "at the end, one JSON object (written atomically):\n"
+                 "samples, frames, fits_applied, missed_deadlines (cycles\n"
+                 "whose own wall-clock time, the stream's read excluded,\n"
+                 "exceeded the sample period; a shared machine's\n"
+                 "preemption counts), max_cycle_us, and the same by the\n"
+                 "thread's CPU time (missed_deadlines_cpu,\n"
+                 "max_cycle_cpu_us), max_fit_us,\n"
+                 "max_stack_bytes (the app loop's deepest stack below its\n"
+                 "thread's entry, x86-64, from a painted 1 MiB stack),\n"
+                 "fault_flags, and per foot the sample screen's counters,\n"
+                 "numeric_resets and non_finite_outputs")
+      ->type_name("F");
+  app.add_flag("--quiet", o.quiet, "no summary on stderr");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::Success& e) {  // --help
+    std::exit(app.exit(e));
+  } catch (const CLI::ParseError& e) {
+    die(std::string(e.what()) + " (see --help)");
+  }
+  return o;
 }
 
 int64_t clock_ns(clockid_t id) {
@@ -211,10 +244,11 @@ bool write_summary(const std::string& path, NavApp& app, unsigned frames, const 
   std::fprintf(f,
                "}, \"fits\": {\"ran\": %u, \"applied\": %u, \"rejected_by_fit\": %u, \"rejected_by_gate\": %u, "
                "\"rejected_by_size\": %u, \"late\": %u, \"busy\": %u, \"searched\": %u, \"feet_replaced\": %u, "
-               "\"status\": [%u, %u, %u, %u, %u]}",
+               "\"status\": [%u, %u, %u, %u, %u, %u]}",
                fc.fits, fc.applied, fc.rejected_fit, fc.rejected_gate, fc.rejected_size, fc.late, fc.busy, fc.searched,
                pl.feet_replaced(),
-               fc.by_status[0], fc.by_status[1], fc.by_status[2], fc.by_status[3], fc.by_status[4]);
+               fc.by_status[0], fc.by_status[1], fc.by_status[2], fc.by_status[3], fc.by_status[4],
+               fc.by_status[5]);
   std::fputs("}\n", f);
   const bool ok = std::fclose(f) == 0;
   if (!ok || std::rename(tmp.c_str(), path.c_str()) != 0) {
@@ -230,58 +264,27 @@ bool write_summary(const std::string& path, NavApp& app, unsigned frames, const 
 alignas(NavApp) static unsigned char g_app_storage[sizeof(NavApp)];
 
 int main(int argc, char** argv) {
-  std::string input, output, iface = "can0", socketcan, summary_json;
-  bool quiet = false;
-  long node = 1;
-  long long hardware_id = -1;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto next = [&]() -> std::string {
-      if (i + 1 >= argc) die("missing value after " + a);
-      return argv[++i];
-    };
-    if (a == "-h" || a == "--help") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    } else if (a == "--input") input = next();
-    else if (a == "--output") output = next();
-    else if (a == "--iface") iface = next();
-    else if (a == "--socketcan") socketcan = next();
-    else if (a == "--node") {
-      const std::string v = next();
-      char* end = nullptr;
-      node = std::strtol(v.c_str(), &end, 0);
-      if (v.empty() || *end || node < 0 || node >= can::kNodeCount) die("--node " + v + ": not a node id 0..63");
-    } else if (a == "--hardware-id") {
-      const std::string v = next();
-      char* end = nullptr;
-      hardware_id = std::strtoll(v.c_str(), &end, 0);
-      if (v.empty() || *end || hardware_id < 0 || hardware_id > 0xFFFFFFFFll) die("--hardware-id " + v + ": not a 32-bit id");
-    } else if (a == "--summary-json") summary_json = next();
-    else if (a == "--quiet") quiet = true;
-    else die("unknown option '" + a + "' (see --help)");
-  }
-  if (input.empty()) die("no --input; see --help");
-  FILE* in = input == "-" ? stdin : std::fopen(input.c_str(), "rb");
-  if (!in) die(input + ": cannot open (" + std::strerror(errno) + ")", 1);
+  const PosixOptions o = parse_options(argc, argv);
+  FILE* in = o.input == "-" ? stdin : std::fopen(o.input.c_str(), "rb");
+  if (!in) die(o.input + ": cannot open (" + std::strerror(errno) + ")", 1);
   uint8_t hb[SilHeader::kBytes];
   SilHeader h;
   if (std::fread(hb, 1, sizeof hb, in) != sizeof hb || !decode_sil_header(hb, sizeof hb, h))
-    die(input + ": not a SIL stream (bad header)", 1);
-  const std::string tmp = output.empty() || output == "-" ? "" : output + ".partial";
-  FILE* log = output == "-" ? stdout : (tmp.empty() ? nullptr : std::fopen(tmp.c_str(), "w"));
+    die(o.input + ": not a SIL stream (bad header)", 1);
+  const std::string tmp = o.output.empty() || o.output == "-" ? "" : o.output + ".partial";
+  FILE* log = o.output == "-" ? stdout : (tmp.empty() ? nullptr : std::fopen(tmp.c_str(), "w"));
   if (!tmp.empty() && !log) die(tmp + ": cannot open (" + std::strerror(errno) + ")", 1);
-  const int can_fd = socketcan.empty() ? -1 : open_socketcan(socketcan);
+  const int can_fd = o.socketcan.empty() ? -1 : open_socketcan(o.socketcan);
 
   FileReader reader(in);
-  LogSink sink(log, iface, can_fd);
+  LogSink sink(log, o.iface, can_fd);
   static SilSensorSource source(&reader, static_cast<uint32_t>(1e6f / h.rate_hz + 0.5f), &sink);
   PipelineConfig<float> cfg = sil_pipeline_config(h);
   SensorIo::configure_screen(cfg);
   cfg.relpose.fit_in_step = false;  // background() runs it, as on the MCU
   AppOptions opt;
-  opt.node = static_cast<uint8_t>(node);
-  opt.hardware_id = hardware_id >= 0 ? static_cast<uint32_t>(hardware_id) : 0x4D530000u + static_cast<uint32_t>(node);
+  opt.node = static_cast<uint8_t>(o.node);
+  opt.hardware_id = o.hardware_id >= 0 ? static_cast<uint32_t>(o.hardware_id) : 0x4D530000u + static_cast<uint32_t>(o.node);
   opt.sample_rate_hz = h.rate_hz;
   NavApp* app = new (g_app_storage) NavApp(cfg, opt, &source);
   app->set_fault(source.init());
@@ -299,14 +302,14 @@ int main(int argc, char** argv) {
   bool ok = !source.stream_error() && !sink.write_error_;
   if (log && log != stdout) {
     ok = (std::fclose(log) == 0) && ok;
-    if (ok && std::rename(tmp.c_str(), output.c_str()) != 0) ok = false;
+    if (ok && std::rename(tmp.c_str(), o.output.c_str()) != 0) ok = false;
     if (!ok) std::remove(tmp.c_str());
   }
-  if (!summary_json.empty() && !write_summary(summary_json, *app, app->frames_sent(), loop.stats, stack_bytes)) {
-    std::fprintf(stderr, "magstride-fw-posix: %s: cannot write the summary\n", summary_json.c_str());
+  if (!o.summary_json.empty() && !write_summary(o.summary_json, *app, app->frames_sent(), loop.stats, stack_bytes)) {
+    std::fprintf(stderr, "magstride-fw-posix: %s: cannot write the summary\n", o.summary_json.c_str());
     ok = false;
   }
-  if (!quiet) {
+  if (!o.quiet) {
     const auto& L = app->pipeline().foot(kLeftFoot).state().pos_n_m;
     const auto& R = app->pipeline().foot(kRightFoot).state().pos_n_m;
     std::fprintf(stderr,

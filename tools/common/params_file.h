@@ -1,10 +1,12 @@
-// "key = value  # comment" parameter files for the simulator's sensor models.
+// "key = value  # comment" parameter files: the simulator's sensor models
+// (tools/params/*.params) and the evaluation's per-sensor settings
+// (tools/params/nav/*.nav) are written in this form.
 #pragma once
 
 #include <map>
 #include <string>
 
-namespace magstride::sim {
+namespace magstride {
 
 class ParamsFile {
  public:
@@ -21,4 +23,4 @@ class ParamsFile {
   std::map<std::string, std::string> values_;
 };
 
-}  // namespace magstride::sim
+}  // namespace magstride

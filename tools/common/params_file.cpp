@@ -1,11 +1,11 @@
-#include "tools/sim/params_file.h"
+#include "tools/common/params_file.h"
 
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <stdexcept>
 
-namespace magstride::sim {
+namespace magstride {
 
 namespace {
 std::string trim(const std::string& s) {
@@ -64,4 +64,4 @@ std::string ParamsFile::text(const std::string& key) const {
   return it->second;
 }
 
-}  // namespace magstride::sim
+}  // namespace magstride
