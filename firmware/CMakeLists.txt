@@ -4,16 +4,22 @@ add_library(magstride_drivers STATIC drivers/adis16470.cpp drivers/lis3mdl.cpp)
 target_include_directories(magstride_drivers PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(magstride_drivers PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-exceptions -fno-rtti)
 
-# The emulators are the sensors of software in the loop (posix and QEMU) and
-# of the host tests; the boot's image links the drivers alone.
+# The emulators are the sensors of software in the loop (posix and the QEMU
+# board) and of the host tests; the boot's image links the drivers alone.
 add_library(magstride_emul STATIC drivers/emul/adis16470_emul.cpp drivers/emul/lis3mdl_emul.cpp)
 target_link_libraries(magstride_emul PUBLIC magstride_drivers)
 target_compile_options(magstride_emul PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-exceptions -fno-rtti)
 
-add_library(magstride_app STATIC app/nav_app.cpp app/sensor_io.cpp app/sil_source.cpp)
+add_library(magstride_app STATIC app/nav_app.cpp app/sensor_io.cpp)
 target_include_directories(magstride_app PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(magstride_app PUBLIC magstride_common magstride_drivers magstride_emul)
+target_link_libraries(magstride_app PUBLIC magstride_common magstride_drivers)
 target_compile_options(magstride_app PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-exceptions -fno-rtti)
+
+# Software in the loop: a SIL stream through the emulators into the drivers
+# (SilSensorSource), for the QEMU board, the posix port and the host tests.
+add_library(magstride_sil STATIC app/sil_source.cpp)
+target_link_libraries(magstride_sil PUBLIC magstride_app magstride_emul)
+target_compile_options(magstride_sil PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-exceptions -fno-rtti)
 
 if(MAGSTRIDE_TARGET)
   add_subdirectory(ports/cortex-m7)
@@ -34,7 +40,10 @@ else()
     target_compile_options(${_t} PRIVATE -fno-exceptions -fno-rtti)
   endforeach()
   target_link_libraries(magstride_app_scalar PUBLIC magstride_common_scalar)
+  # The executable itself is a host process, with exceptions (CLI11); the
+  # libraries it links keep the embedded rules.
+  find_package(CLI11 CONFIG REQUIRED)
   add_executable(magstride-fw-posix ports/posix/main.cpp)
-  target_link_libraries(magstride-fw-posix PRIVATE magstride_app_scalar)
+  target_link_libraries(magstride-fw-posix PRIVATE magstride_app_scalar CLI11::CLI11)
   target_compile_options(magstride-fw-posix PRIVATE -Wall -Wextra -Werror)
 endif()

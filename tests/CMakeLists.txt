@@ -33,7 +33,7 @@ magstride_test(recording_tests unit/recording_test.cpp)
 magstride_test(screen_tests unit/sample_screen_test.cpp)
 magstride_test(calib_tests unit/calib_test.cpp unit/relpose_ceres_test.cpp)
 magstride_test(firmware_tests unit/driver_test.cpp integration/fault_injection_test.cpp integration/sil_replay_test.cpp)
-target_link_libraries(firmware_tests PRIVATE magstride_app magstride_emul)
+target_link_libraries(firmware_tests PRIVATE magstride_sil)
 target_compile_definitions(firmware_tests PRIVATE MAGSTRIDE_SILPACK_EXE="$<TARGET_FILE:magstride-sil-pack>")
 add_dependencies(firmware_tests magstride-sil-pack)
 target_link_libraries(calib_tests PRIVATE magstride_calib)
@@ -43,9 +43,24 @@ magstride_test(accuracy_tests integration/accuracy_test.cpp integration/golden_r
 # and firmware/ reference no heap, exception or RTTI symbols (the linked image
 # is checked again by tools/budgets in firmware_qemu_matches_posix).
 add_test(NAME common_cortex_m7_no_heap_no_exceptions_no_rtti
-  COMMAND bash -c "cmake --preset cortex-m7 >/dev/null && cmake --build --preset cortex-m7 && for l in common/libmagstride_common.a firmware/libmagstride_app.a firmware/libmagstride_drivers.a firmware/libmagstride_emul.a; do '${PROJECT_SOURCE_DIR}/tests/build/check_target_objects.sh' build/cortex-m7/$l || exit 1; done"
+  COMMAND bash -c "cmake --preset cortex-m7 >/dev/null && cmake --build --preset cortex-m7 && for l in common/libmagstride_common.a firmware/libmagstride_app.a firmware/libmagstride_drivers.a firmware/libmagstride_emul.a firmware/libmagstride_sil.a; do '${PROJECT_SOURCE_DIR}/tests/build/check_target_objects.sh' build/cortex-m7/$l || exit 1; done"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(common_cortex_m7_no_heap_no_exceptions_no_rtti PROPERTIES TIMEOUT 900)
+
+# Every entry point that needs a build, on a machine that cannot build yet
+# (PATH without cmake, or a cmake that fails): it says to run
+# scripts/install-deps and exits 2, no traceback. Touches no build tree.
+add_test(NAME fresh_machine_entry_points
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/build/test_fresh_machine.py")
+set_tests_properties(fresh_machine_entry_points PROPERTIES TIMEOUT 300)
+
+# The boot's image links the drivers alone: no emulator or SIL source symbol
+# in magstride-fw-m7.elf, while the QEMU board's image holds them (so the
+# check is seen to find them).
+add_test(NAME cortex_m7_board_image_has_no_emulator
+  COMMAND bash -c "cmake --preset cortex-m7 >/dev/null && cmake --build --preset cortex-m7 --target magstride-fw-m7 magstride-fw-m7-qemu >/dev/null && d=build/cortex-m7/firmware/ports/cortex-m7 && '${PROJECT_SOURCE_DIR}/tests/build/check_board_image.sh' $d/magstride-fw-m7.elf && '${PROJECT_SOURCE_DIR}/tests/build/check_board_image.sh' --expect-found $d/magstride-fw-m7-qemu.elf"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(cortex_m7_board_image_has_no_emulator PROPERTIES TIMEOUT 900 RESOURCE_LOCK cortex_m7_tree)
 
 # The checker itself must fail on an object that does allocate.
 add_test(NAME no_heap_check_catches_malloc
@@ -58,6 +73,12 @@ add_test(NAME eval_bad_samples
           "${MAGSTRIDE_TEST_DATA_DIR}"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(eval_bad_samples PROPERTIES TIMEOUT 300)
+
+# magstride-eval --list-settings: a row per setting of the table, each with
+# its unit, default, range and where it applies (the table's own checks:
+# unit/cast_config_test.cpp).
+add_test(NAME eval_list_settings
+  COMMAND bash -c "'$<TARGET_FILE:magstride-eval>' --list-settings | python3 -c 'import re,sys; rows=[l.split() for l in sys.stdin if l.strip() and not l.startswith(\" \")][1:]; bad=[r for r in rows if len(r) < 6 or not re.fullmatch(r\"[a-z0-9_]+\", r[0]) or not re.fullmatch(r\"[-+.0-9e]+|[A-Za-z][-A-Za-z0-9]*\", r[2]) or r[3][0] not in \"[(\"]; assert len(rows) >= 85 and not bad, (len(rows), bad); print(len(rows), \"settings listed\")'")
 
 # The accuracy tool's JSON interface.
 add_test(NAME accuracy_tool_json_interface
@@ -76,12 +97,11 @@ add_test(NAME soak_short
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(soak_short PROPERTIES TIMEOUT 900 RESOURCE_LOCK "cortex_m7_tree;release_tree")
 
-# The simulator-honesty report runs and keeps its JSON form (real-recordings
-# issue). With the plain ZUPT on both sides (--set rocker=0) and with the
+# The simulator-honesty report runs and keeps its JSON form. With the plain ZUPT on both sides (--set rocker=0) and with the
 # rocker ZUPT (the default) the simulator stays no more than 2x kinder than
 # the OpenShoe loops in vertical drift, stance duration and stance fraction,
 # and in how the foot held still turns (its median rate and its pitch change
-# per stance). 5 seeds, 2026-12-14, since the simulator's mid-stance roll
+# per stance). 5 seeds, with the simulator's mid-stance roll
 # (docs/simulator.md): vertical real/sim 0.79 plain, 0.80 rocker (before the
 # roll 1.13 and 2.65), stance 0.90 and 0.92, rate 1.15 (was 25), pitch
 # change 1.10 (was 8.6). Not asserted: the foot-flat fraction (0.64 sim
@@ -91,14 +111,14 @@ add_test(NAME compare_sim_real_report
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(compare_sim_real_report PROPERTIES TIMEOUT 300)
 
-# The calibration command line, and CGAL against scipy (calibration issue).
+# The calibration command line, and CGAL against scipy.
 add_test(NAME calib_cli
   COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_calib_cli.py"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(calib_cli PROPERTIES TIMEOUT 600)
 
 # The firmware: the Cortex-M7 image in QEMU against the posix build, faults,
-# and the budgets' link-time facts (firmware issue).
+# and the budgets' link-time facts.
 add_test(NAME firmware_qemu_matches_posix
   COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_firmware_sil.py"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
@@ -121,11 +141,17 @@ if(NOT MAGSTRIDE_SANITIZE)
   set_tests_properties(firmware_socketcan_vm PROPERTIES TIMEOUT 420 PROCESSORS 2)
 endif()
 
-# The document's figures are produced by a command (magnet-correction issue).
+# The document's figures are produced by a command, drawn with matplotlib as
+# SVG and PNG; magstride-eval --plot draws through the same script.
 add_test(NAME figures_command
-  COMMAND bash -c "d=$(mktemp -d) && tools/figures --out $d && python3 -c 'import sys, xml.dom.minidom as m; [m.parse(sys.argv[1] + f) for f in (\"/fig4.svg\", \"/fig6.svg\")]; print(\"figures_command: 1 passed\")' $d"
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_plots.py" figures
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(figures_command PROPERTIES TIMEOUT 300)
+add_test(NAME eval_plot
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_plots.py" eval
+          $<TARGET_FILE:magstride-eval> $<TARGET_FILE:magstride-sim>
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(eval_plot PROPERTIES TIMEOUT 120)
 
 # The CAN protocol, the host program and their fuzz targets, each area in a
 # file of its own.

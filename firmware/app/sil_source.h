@@ -1,8 +1,9 @@
 // Software in the loop through the drivers: each cycle takes the next record
 // of a SIL stream (common/protocol/sil_stream.h), loads it into the
 // register-level emulators of the three parts, and reads it back through the
-// real drivers (SensorIo), so the posix process and the Cortex-M7 image in
-// QEMU run the same driver code as the boot. Faults are injected on the
+// real drivers (SensorIo), so the posix process and the QEMU board's
+// Cortex-M7 image run the same driver code as the boot's image, which links
+// neither this nor the emulators (magstride_sil in firmware/CMakeLists.txt). Faults are injected on the
 // emulators (emul()); a record's missing IMU sample (flags bit 1/2) takes
 // that boot's link down on its emulator for the record.
 #pragma once

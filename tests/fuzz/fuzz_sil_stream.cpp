@@ -19,6 +19,7 @@
 #include <new>
 
 #include "common/pipeline/nav_pipeline.h"
+#include "common/pipeline/pipeline_defaults.h"
 #include "common/protocol/sil_stream.h"
 
 using magstride::NavPipeline;

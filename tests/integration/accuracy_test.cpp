@@ -7,12 +7,11 @@
 #include <string>
 #include <vector>
 
-#include <random>
-
 #include <gtest/gtest.h>
 
 #include "host/recording/recording.h"
 #include "tests/support/simulate.h"
+#include "tests/support/test_seeds.h"
 #include "tools/eval/evaluation.h"
 
 namespace magstride {
@@ -42,7 +41,7 @@ TEST(Accuracy, Straight59ClassicalWithinHalfAPercent) {
     v_mean.push_back(m["vertical_mean_abs_error_m"].get<double>());
     EXPECT_LT(h_pct.back(), 1.0) << "seed " << seed;  // no single run past 1 %
   }
-  EXPECT_LT(median(h_pct), 0.5);   // the bar
+  EXPECT_LT(median(h_pct), 0.5);   // 0.5 % of distance
   EXPECT_LT(median(v_mean), 0.30);
 }
 
@@ -156,9 +155,13 @@ TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
 // own error did (measured on seeds 1-4: 3-14 mrad of yaw, against 14-40
 // mrad from the guess, the IMUs' mounting in the boots); without truth it is
 // refused. (straight59, 20 seeds: chain body 0.228 m, classical 0.375.)
-TEST(MagnetCorrection, DonningFromTruthStartsTheFeetInTheirTruePose) {
-  const char* env = std::getenv("MAGSTRIDE_DONNING_SEED");
-  const int seed = env ? std::atoi(env) : 1 + static_cast<int>(std::random_device()() % 10000);
+// Seeds (tests/support/test_seeds.h): one ordinary, and the two that failed
+// the bounds of 0.03 once (824, 1174: below), held to today's.
+class DonningFromTruth : public ::testing::TestWithParam<uint64_t> {};
+INSTANTIATE_TEST_SUITE_P(Seeds, DonningFromTruth, ::testing::ValuesIn(testing::test_seeds({1})), testing::seed_name);
+MAGSTRIDE_KNOWN_SEEDS_SUITE(DonningFromTruthKnownSeeds, DonningFromTruth, 824, 1174);
+
+void donning_from_truth_starts_the_feet_in_their_true_pose(int seed) {
   const std::string out = testing::simulate("straight59", seed);
   rec::Recording r;
   std::string err;
@@ -174,7 +177,7 @@ TEST(MagnetCorrection, DonningFromTruthStartsTheFeetInTheirTruePose) {
       first_yaw = std::fabs(f.rot_c_rad.z());
       break;
     }
-  // Bounds from seeds 1-1400 (MAGSTRIDE_DONNING_SEED=N repeats one): the
+  // Bounds from seeds 1-1400 (MAGSTRIDE_TEST_SEEDS=N repeats one): the
   // first applied yaw median 6 mrad, 99th percentile 24, worst 42 (seed 824;
   // 1174: 35); the relative pose's mean error median 12 mm, 99th percentile
   // 22, worst 73 mm (seed 824, an outlier of the chain mode's fits, not of
@@ -188,6 +191,13 @@ TEST(MagnetCorrection, DonningFromTruthStartsTheFeetInTheirTruePose) {
   r.feet[0].has_truth_att = false;
   EXPECT_FALSE(eval::evaluate(r, opt, res, err));
   EXPECT_NE(err.find("donning_from_truth"), std::string::npos) << err;
+}
+
+TEST_P(DonningFromTruth, StartsTheFeetInTheirTruePose) {
+  donning_from_truth_starts_the_feet_in_their_true_pose(static_cast<int>(GetParam()));
+}
+TEST_P(DonningFromTruthKnownSeeds, StartsTheFeetInTheirTruePose) {
+  donning_from_truth_starts_the_feet_in_their_true_pose(static_cast<int>(GetParam()));
 }
 
 // A magnetometer reading is up to one IMU period older than the row it comes

@@ -2,6 +2,11 @@
 // 59 m walk through the real drivers (SilSensorSource, as both ports do), and
 // each fault must raise the right flag, never crash, and leave the
 // navigation working.
+//
+// Seeds (tests/support/test_seeds.h): every test on the ordinary walk (seed
+// 1; MAGSTRIDE_TEST_SEEDS=FROM-TO sweeps instead: tools/sweep-tests), and
+// each on the walks a sweep once found failing it (the *KnownSeeds suites,
+// named in the comments below; ~0.5 s a walk).
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -10,12 +15,13 @@
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <map>
 #include <memory>
-#include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "common/pipeline/pipeline_defaults.h"
 #include "common/protocol/sil_stream.h"
 #include "firmware/app/nav_app.h"
 #include "firmware/app/sensor_io.h"
@@ -24,6 +30,7 @@
 #include "firmware/drivers/emul/lis3mdl_emul.h"
 #include "tests/support/memory_reader.h"
 #include "tests/support/simulate.h"
+#include "tests/support/test_seeds.h"
 
 namespace magstride {
 namespace {
@@ -34,12 +41,13 @@ struct Walk {
   size_t count() const { return records.size() / SilHeader::kRecordBytes; }
 };
 
-const Walk& walk() {
-  static Walk w = [] {
+// straight59 on `seed`, simulated and packed; the last one is kept (a sweep
+// runs each test over its seeds in turn, ~1.5 MB a walk).
+const Walk& walk(int seed) {
+  static int kept_seed = -1;
+  static Walk kept;
+  if (seed != kept_seed) kept = [seed] {
     Walk out;
-    // Random per run; MAGSTRIDE_FAULT_SEED=N reproduces a printed failure.
-    const char* fixed = std::getenv("MAGSTRIDE_FAULT_SEED");
-    const int seed = fixed ? std::atoi(fixed) : 1 + static_cast<int>(std::random_device()() % 1000);
     std::printf("fault injection walk: straight59 seed %d\n", seed);
     const std::string csv = testing::simulate("straight59", seed);
     const std::string bin = csv + ".bin";
@@ -55,7 +63,8 @@ const Walk& walk() {
     if (d.size() > SilHeader::kBytes) out.records.assign(d.begin() + SilHeader::kBytes, d.end());
     return out;
   }();
-  return w;
+  kept_seed = seed;
+  return kept;
 }
 
 struct Outcome {
@@ -74,8 +83,8 @@ using Tweak = std::function<void(PipelineConfig<float>&)>;
 
 // classical: the correction off, whatever the stream's mode; tweak changes
 // the stream's configuration before the app starts.
-Outcome run(const Hook& hook, bool classical = false, const Tweak& tweak = nullptr) {
-  const Walk& w = walk();
+Outcome run(int seed, const Hook& hook, bool classical = false, const Tweak& tweak = nullptr) {
+  const Walk& w = walk(seed);
   testing::MemoryReader reader(w.records);
   SilSensorSource source(&reader, 2500, nullptr);
   if (hook) {
@@ -103,32 +112,37 @@ Outcome run(const Hook& hook, bool classical = false, const Tweak& tweak = nullp
   return o;
 }
 
-const Outcome& baseline() {
-  static Outcome b = run(nullptr);
-  return b;
+// The clean runs of a walk, with the stream's correction and without.
+const Outcome& baseline(int seed, bool classical = false) {
+  static std::map<std::pair<int, bool>, Outcome> runs;
+  const auto key = std::make_pair(seed, classical);
+  if (runs.count(key) == 0) runs[key] = run(seed, nullptr, classical);
+  return runs[key];
 }
-
-const Outcome& classical_baseline() {
-  static Outcome b = run(nullptr, true);
-  return b;
-}
+const Outcome& classical_baseline(int seed) { return baseline(seed, true); }
 
 float end_shift(const Outcome& o, int f, const Outcome& from) { return (o.end[f] - from.end[f]).norm(); }
-float end_shift(const Outcome& o, int f) { return end_shift(o, f, baseline()); }
 
-TEST(FaultInjection, CleanRunThroughTheDriversWalksTheRoute) {
-  const Outcome& b = baseline();
+class FaultInjection : public ::testing::TestWithParam<uint64_t> {
+ protected:
+  int seed() const { return static_cast<int>(GetParam()); }
+};
+INSTANTIATE_TEST_SUITE_P(Seeds, FaultInjection, ::testing::ValuesIn(testing::test_seeds({1})), testing::seed_name);
+
+TEST_P(FaultInjection, CleanRunThroughTheDriversWalksTheRoute) {
+  const int seed = this->seed();
+  const Outcome& b = baseline(seed);
   EXPECT_EQ(b.flags, 0);
   // Whether the magnet fit keeps its lock on this walk is the correction's
   // business (about 1 walk in 20 loses it: docs/relpose-fit.md); here it is
   // the reference the faulty runs are compared with.
-  std::printf("clean run: %u fits applied of %u (by status: %u %u %u %u %u; gated %u, busy %u, late %u, searched %u)\n",
+  std::printf("clean run: %u fits applied of %u (by status: %u %u %u %u %u %u; gated %u, busy %u, late %u, searched %u)\n",
               b.fits_applied, b.fits.fits, b.fits.by_status[0], b.fits.by_status[1], b.fits.by_status[2],
-              b.fits.by_status[3], b.fits.by_status[4], b.fits.rejected_gate, b.fits.busy, b.fits.late, b.fits.searched);
+              b.fits.by_status[3], b.fits.by_status[4], b.fits.by_status[5], b.fits.rejected_gate, b.fits.busy, b.fits.late, b.fits.searched);
   for (int f = 0; f < 2; ++f)
     std::printf("clean run: foot %d ends at (%.3f, %.3f, %.3f) m, without the correction (%.3f, %.3f, %.3f)\n", f,
-                b.end[f].x(), b.end[f].y(), b.end[f].z(), classical_baseline().end[f].x(),
-                classical_baseline().end[f].y(), classical_baseline().end[f].z());
+                b.end[f].x(), b.end[f].y(), b.end[f].z(), classical_baseline(seed).end[f].x(),
+                classical_baseline(seed).end[f].y(), classical_baseline(seed).end[f].z());
   for (int f = 0; f < 2; ++f) EXPECT_NEAR(std::hypot(b.end[f].x(), b.end[f].y()), 59.f, 2.f);
 }
 
@@ -138,27 +152,29 @@ TEST(FaultInjection, CleanRunThroughTheDriversWalksTheRoute) {
 // run's 40 applied, the body 51 mm from it; seed 199: 38 of 40), or a walk
 // whose clean run never locked (seeds 179, 197) locks; the gating decides,
 // and the ends differ by what those fits are worth. Whether the corrected run
-// keeps the lock is printed, not asserted: over seeds 1-1000 (a review's
-// sweep, 2026-12-14) five walks lost it or never found it under these faults
+// keeps the lock is printed, not asserted: over a sweep of seeds 1-1000
+// five walks lost it or never found it under these faults
 // (stuck 19, 315, 813; SPI errors 712, 982), the donning lock's fragility
 // (docs/firmware.md), not the fault handling. Returns the corrected run.
-Outcome expect_cost_below(const Hook& hook, float track_bound_m) {
-  const Outcome o = run(hook);
-  const Outcome c = run(hook, true);
+Outcome expect_cost_below(int seed, const Hook& hook, float track_bound_m) {
+  const Outcome o = run(seed, hook);
+  const Outcome c = run(seed, hook, true);
+  const Outcome& clean = baseline(seed);
+  const Outcome& clean_classical = classical_baseline(seed);
   std::printf("end shift from the clean run: without the correction left %.4f m, right %.4f m; "
               "with it left %.4f m, right %.4f m, fits applied %u (clean %u)\n",
-              end_shift(c, 0, classical_baseline()), end_shift(c, 1, classical_baseline()), end_shift(o, 0),
-              end_shift(o, 1), o.fits.applied, baseline().fits.applied);
-  for (int f = 0; f < 2; ++f) EXPECT_LT(end_shift(c, f, classical_baseline()), track_bound_m) << "foot " << f;
-  if (o.fits.applied * 10 < baseline().fits.applied * 9)
+              end_shift(c, 0, clean_classical), end_shift(c, 1, clean_classical), end_shift(o, 0, clean),
+              end_shift(o, 1, clean), o.fits.applied, clean.fits.applied);
+  for (int f = 0; f < 2; ++f) EXPECT_LT(end_shift(c, f, clean_classical), track_bound_m) << "foot " << f;
+  if (o.fits.applied * 10 < clean.fits.applied * 9)
     std::printf("the corrected run kept %u of the clean run's %u fits: lock lost (printed, not asserted)\n",
-                o.fits.applied, baseline().fits.applied);
+                o.fits.applied, clean.fits.applied);
   return o;
 }
 
-TEST(FaultInjection, SpiReadErrorsAreFlaggedAndCostNothing) {
+void spi_read_errors_are_flagged_and_cost_nothing(int seed) {
   // Seeds 100-250 without the correction: median 5 mm, worst 17 mm.
-  const Outcome o = expect_cost_below(
+  const Outcome o = expect_cost_below(seed, 
       [](size_t k, SilEmulators& r) {
         if (k % 997 == 500) r.imu[1].fail_next_transfers(1);
         if (k % 1201 == 700) r.imu[0].fail_next_transfers(1);
@@ -169,13 +185,13 @@ TEST(FaultInjection, SpiReadErrorsAreFlaggedAndCostNothing) {
   EXPECT_FALSE(o.flags & kFaultStuckSensor);
 }
 
-TEST(FaultInjection, AStuckSensorIsFlagged) {
-  const Outcome o = expect_cost_below(
+void a_stuck_sensor_is_flagged(int seed) {
+  const Outcome o = expect_cost_below(seed, 
       [](size_t k, SilEmulators& r) {
         if (k == 8000) r.imu[1].set_stuck(true);
         if (k == 8012) r.imu[1].set_stuck(false);  // 30 ms frozen
       },
-      // Seeds 1-1000 (2026-12-14, seventh session): median 3.4 mm, 99 %
+      // Seeds 1-1000: median 3.4 mm, 99 %
       // within 0.11 m, worst 0.26 m (seed 271; a 0.25 m bound failed it):
       // 30 ms of frozen readings in a swing cost what the swing's
       // integration then misses.
@@ -183,7 +199,7 @@ TEST(FaultInjection, AStuckSensorIsFlagged) {
   EXPECT_TRUE(o.flags & kFaultStuckSensor);
 }
 
-TEST(FaultInjection, AWrongDonningGuessIsSearchedFrom) {
+void a_wrong_donning_guess_is_searched_from(int seed) {
   // The left boot 0.3 m ahead of where the donning guess puts it: the first
   // fits see no magnet, and the corrector must search as it does after a lost
   // lock. It did not search before a first fit had landed (seed 179's clean
@@ -194,16 +210,17 @@ TEST(FaultInjection, AWrongDonningGuessIsSearchedFrom) {
   // rad at donning in the simulator) grows the offset across the travel with
   // every metre; the search's heading starts catch some of it
   // (docs/firmware.md).
-  const Outcome o = run(nullptr, false, [](PipelineConfig<float>& c) { c.relpose.initial_offset_m.x() -= 0.3f; });
+  const Outcome o = run(seed, nullptr, false, [](PipelineConfig<float>& c) { c.relpose.initial_offset_m.x() -= 0.3f; });
   std::printf("donning 0.3 m off: fits applied %u (clean %u), searched %u\n", o.fits.applied,
-              baseline().fits.applied, o.fits.searched);
+              baseline(seed).fits.applied, o.fits.searched);
   EXPECT_GT(o.fits.searched, 0u);
 }
 
-TEST(FaultInjection, ASaturatedMagnetometerIsFlaggedAndKeptFromTheFit) {
+TEST_P(FaultInjection, ASaturatedMagnetometerIsFlaggedAndKeptFromTheFit) {
+  const int seed = this->seed();
   // A strong field for 2 s: the emulator clips, the driver flags, the app
   // withholds the samples from the fit.
-  const Outcome s = run([](size_t k, SilEmulators& r) {
+  const Outcome s = run(seed, [](size_t k, SilEmulators& r) {
     if (k >= 6000 && k < 6800) {
       const float huge[3] = {0.f, 0.f, 3000.f};
       r.mag.set_field(huge);
@@ -213,11 +230,12 @@ TEST(FaultInjection, ASaturatedMagnetometerIsFlaggedAndKeptFromTheFit) {
   EXPECT_EQ(s.flags & ~kFaultMagSaturated, 0);
   // The fit goes on around the saturated stretch: at most the ~2 fits of
   // those 2 s are lost.
-  EXPECT_GE(s.fits_applied + 3u, baseline().fits_applied);
-  for (int f = 0; f < 2; ++f) EXPECT_LT(end_shift(s, f), 0.3f) << "foot " << f;
+  EXPECT_GE(s.fits_applied + 3u, baseline(seed).fits_applied);
+  for (int f = 0; f < 2; ++f) EXPECT_LT(end_shift(s, f, baseline(seed)), 0.3f) << "foot " << f;
 }
 
-TEST(FaultInjection, RemoteImuLostForOneSecondIsFlaggedAndTheMagnetFootRecovers) {
+void remote_imu_lost_for_one_second_is_flagged_and_the_magnet_foot_recovers(int seed) {
+  const Outcome& clean = baseline(seed);
   // Three outages of 1 s at different points of the walk (one per run). The
   // magnet foot restarts at its first stance after each, placed and headed
   // from where the other foot last stood, and the corrector searches until a
@@ -226,9 +244,11 @@ TEST(FaultInjection, RemoteImuLostForOneSecondIsFlaggedAndTheMagnetFootRecovers)
   // (1-7 m); no walk lost all three. So the claim here is at least one of
   // the three on this walk, the right foot never dragged along. Where the
   // clean run never locked (seeds 485, 553, 595, 634, 775, 997 of 1-1000)
-  // there is nothing to recover to; on 1 walk of those 1000 (seed 137) none
-  // of the three outages re-acquired.
-  if (baseline().fits.applied == 0) GTEST_SKIP() << "the clean run never locked (docs/firmware.md)";
+  // there is nothing to recover to (595 and 775 still do not lock; the other
+  // four now do, and recover); on 1 walk of those 1000 (seed 137) none of
+  // the three outages re-acquired, where now all three end within 0.24 m
+  // (0.23, 0.06, 0.03 m). All seven are known seeds (below).
+  if (clean.fits.applied == 0) GTEST_SKIP() << "the clean run never locked (docs/firmware.md)";
   int recovered = 0;
   const auto outage_at = [](size_t start) {
     return [start](size_t k, SilEmulators& r) {
@@ -237,7 +257,7 @@ TEST(FaultInjection, RemoteImuLostForOneSecondIsFlaggedAndTheMagnetFootRecovers)
     };
   };
   for (size_t start : {size_t(9000), size_t(12000), size_t(15500)}) {
-    const Outcome o = run(outage_at(start));
+    const Outcome o = run(seed, outage_at(start));
     EXPECT_TRUE(o.flags & kFaultImuLeft);
     EXPECT_TRUE(o.aligned[0] && o.aligned[1]);
     EXPECT_TRUE(o.end[0].allFinite() && o.end[1].allFinite());
@@ -247,26 +267,48 @@ TEST(FaultInjection, RemoteImuLostForOneSecondIsFlaggedAndTheMagnetFootRecovers)
     // the clean run (median), 0.19 m at the 99th percentile, worst 0.42 m,
     // where the left foot was 3.8 m off (a 0.3 m bound failed 3 of them).
     // Taking the left foot's place or its reset would move it by metres.
-    EXPECT_LT(end_shift(o, 1), 0.6f);
+    EXPECT_LT(end_shift(o, 1, clean), 0.6f);
     std::printf("remote IMU lost 1 s at sample %zu: left foot ends %.3f m from the clean run, right %.3f m; "
                 "fits %u applied %u (clean %u), searched %u, busy %u (clean %u)\n",
-                start, double(end_shift(o, 0)), double(end_shift(o, 1)), o.fits.fits, o.fits.applied,
-                baseline().fits.applied, o.fits.searched, o.fits.busy, baseline().fits.busy);
+                start, double(end_shift(o, 0, clean)), double(end_shift(o, 1, clean)), o.fits.fits, o.fits.applied,
+                clean.fits.applied, o.fits.searched, o.fits.busy, clean.fits.busy);
     // A searched segment's correction lands 3x the fit delay after its
     // stance (RelPoseConfig::search_delay_factor): before the next segment
     // ends, so none is dropped as busy for it (93 outages: -1..0 against the
     // clean run).
-    EXPECT_LE(o.fits.busy, baseline().fits.busy);
-    if (end_shift(o, 0) < 0.3f) ++recovered;
+    EXPECT_LE(o.fits.busy, clean.fits.busy);
+    if (end_shift(o, 0, clean) < 0.3f) ++recovered;
   }
   EXPECT_GE(recovered, 1);
   // A searched correction held past the next stance end (10 x 80 samples,
   // 2 s, where a stride is ~1.1 s) lands at that end instead, so it still
   // drops no segment.
-  const Outcome held = run(outage_at(9000), false, [](PipelineConfig<float>& c) { c.relpose.search_delay_factor = 10; });
+  const Outcome held =
+      run(seed, outage_at(9000), false, [](PipelineConfig<float>& c) { c.relpose.search_delay_factor = 10; });
   std::printf("searched corrections held 10x: fits applied %u, searched %u, busy %u (clean %u), late %u\n",
-              held.fits.applied, held.fits.searched, held.fits.busy, baseline().fits.busy, held.fits.late);
-  EXPECT_LE(held.fits.busy, baseline().fits.busy);
+              held.fits.applied, held.fits.searched, held.fits.busy, clean.fits.busy, held.fits.late);
+  EXPECT_LE(held.fits.busy, clean.fits.busy);
+}
+
+// Each test with a body above on the ordinary walks, and on its known seeds.
+MAGSTRIDE_KNOWN_SEEDS_SUITE(FaultInjectionSpiKnownSeeds, FaultInjection, 145, 199, 712, 982);
+MAGSTRIDE_KNOWN_SEEDS_SUITE(FaultInjectionStuckKnownSeeds, FaultInjection, 19, 210, 271, 315, 611, 813);
+MAGSTRIDE_KNOWN_SEEDS_SUITE(FaultInjectionDonningKnownSeeds, FaultInjection, 179, 197, 218);
+MAGSTRIDE_KNOWN_SEEDS_SUITE(FaultInjectionRemoteImuKnownSeeds, FaultInjection, 137, 485, 553, 595, 634, 775, 997);
+
+TEST_P(FaultInjection, SpiReadErrorsAreFlaggedAndCostNothing) { spi_read_errors_are_flagged_and_cost_nothing(seed()); }
+TEST_P(FaultInjectionSpiKnownSeeds, ReadErrorsAreFlaggedAndCostNothing) {
+  spi_read_errors_are_flagged_and_cost_nothing(seed());
+}
+TEST_P(FaultInjection, AStuckSensorIsFlagged) { a_stuck_sensor_is_flagged(seed()); }
+TEST_P(FaultInjectionStuckKnownSeeds, SensorIsFlagged) { a_stuck_sensor_is_flagged(seed()); }
+TEST_P(FaultInjection, AWrongDonningGuessIsSearchedFrom) { a_wrong_donning_guess_is_searched_from(seed()); }
+TEST_P(FaultInjectionDonningKnownSeeds, AWrongGuessIsSearchedFrom) { a_wrong_donning_guess_is_searched_from(seed()); }
+TEST_P(FaultInjection, RemoteImuLostForOneSecondIsFlaggedAndTheMagnetFootRecovers) {
+  remote_imu_lost_for_one_second_is_flagged_and_the_magnet_foot_recovers(seed());
+}
+TEST_P(FaultInjectionRemoteImuKnownSeeds, LostForOneSecondIsFlaggedAndTheMagnetFootRecovers) {
+  remote_imu_lost_for_one_second_is_flagged_and_the_magnet_foot_recovers(seed());
 }
 
 }  // namespace

@@ -16,6 +16,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include "common/pipeline/pipeline_defaults.h"
 #include "common/protocol/sil_stream.h"
 #include "firmware/app/nav_app.h"
 #include "firmware/app/sil_source.h"

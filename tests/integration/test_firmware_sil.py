@@ -14,7 +14,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 REL = os.path.join(ROOT, "build", "release")
 # The builds are bit-exact (docs/firmware.md): no tolerance.
 TOL_LSB = 0
-ELF = os.path.join(ROOT, "build", "cortex-m7", "firmware", "ports", "cortex-m7", "magstride-fw-m7.elf")
+ELF = os.path.join(ROOT, "build", "cortex-m7", "firmware", "ports", "cortex-m7", "magstride-fw-m7-qemu.elf")
 
 
 # common/protocol/can_protocol.h: id = type << 6 | node; bytes 0-1 the E2E

@@ -13,6 +13,7 @@
 
 #include "common/nav/foot_navigator.h"
 #include "common/nav/clip_repair.h"
+#include "tests/support/test_seeds.h"
 
 namespace magstride {
 namespace {
@@ -78,10 +79,11 @@ std::vector<ImuSample<T>> clip(std::vector<ImuSample<T>> s, double level) {
   return s;
 }
 
-uint32_t test_seed() {
-  const char* env = std::getenv("MAGSTRIDE_CLIP_SEED");
-  return env ? uint32_t(std::strtoul(env, nullptr, 10)) : std::random_device{}();
-}
+// The random tests' seeds (tests/support/test_seeds.h): two fixed; none has
+// failed a sweep (MAGSTRIDE_TEST_SEEDS=1-2000: tools/sweep-tests).
+class ClipRepairSeeded : public ::testing::TestWithParam<uint64_t> {};
+INSTANTIATE_TEST_SUITE_P(Seeds, ClipRepairSeeded, ::testing::ValuesIn(testing::test_seeds({1, 2})),
+                         testing::seed_name);
 
 TEST(ClipRepair, BringsBackMostOfAClippedPeaksRotation) {
   // 11 rad/s over 0.15 s clipped at 9.15 at 200 Hz: 12 samples flat, ~0.08
@@ -115,12 +117,12 @@ TEST(ClipRepair, BringsBackMostOfAClippedPeaksRotation) {
   }
 }
 
-TEST(ClipRepair, RandomPeaksAtBothRatesInFloat) {
+TEST_P(ClipRepairSeeded, RandomPeaksAtBothRatesInFloat) {
   // Random peaks (10-12 rad/s, 0.1-0.16 s wide: clipped for 25-80 ms;
   // timestamp jitter up to 0.1 of a sample) clipped at 9.15, in float as on the MCU, at 200 and 400 Hz
   // with the default 80 ms runs. What the repair leaves is a fraction of
   // what the clip lost.
-  const uint32_t seed = test_seed();
+  const uint32_t seed = static_cast<uint32_t>(GetParam());
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> amp(10.0, 12.0), width(0.1, 0.16);
   for (double rate : {200.0, 400.0}) {
@@ -317,7 +319,7 @@ Reference reference_repair(std::vector<ImuSample<double>> s, const double (&leve
 // Equal, or both NaN (a NaN reading passes through untouched).
 bool same(double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); }
 
-TEST(ClipRepair, MatchesTheOfflineRuleBitForBit) {
+TEST_P(ClipRepairSeeded, MatchesTheOfflineRuleBitForBit) {
   // Random streams: plateaus of random length on random channels and signs,
   // single samples, runs next to each other and one sample apart (merged
   // when of one sign, split when not) and two apart (not merged),
@@ -326,7 +328,7 @@ TEST(ClipRepair, MatchesTheOfflineRuleBitForBit) {
   // infinite readings; the gyro at 9.1 rad/s or off, each accelerometer axis
   // off, at 62.5 or at 40 m/s^2 (a channel that is off keeps its peaks
   // whatever their size).
-  const uint32_t seed = test_seed();
+  const uint32_t seed = static_cast<uint32_t>(GetParam());
   std::mt19937 rng(seed);
   uint32_t repaired = 0, passed = 0, accel_repaired = 0;
   for (int trial = 0; trial < 3000; ++trial) {

@@ -16,6 +16,7 @@
 #include <gtest/gtest.h>
 
 #include "common/relpose/relpose_fit.h"
+#include "tests/support/test_seeds.h"
 
 namespace magstride {
 namespace {
@@ -133,14 +134,12 @@ SegmentBuffer<double> random_segment(std::mt19937_64& rng, Eigen::Vector3d& T_tr
   return seg;
 }
 
-void lands_on_ceres_optimum(bool rigid) {
+void lands_on_ceres_optimum(bool rigid, uint64_t seed) {
   RelPoseFitConfig<double> cfg;
   cfg.track_turns_about_vertical = !rigid;
   if (getenv("RELPOSE_ITER")) cfg.iterations = atoi(getenv("RELPOSE_ITER"));
   const RelPoseFit<double> fit(cfg, DipoleField<double>(Eigen::Vector3d(0, 0, kMoment), Eigen::Vector3d::Zero()));
-  std::mt19937_64 rng(std::random_device{}());
-  const uint64_t seed = rng();
-  rng.seed(seed);
+  std::mt19937_64 rng(seed);
   std::printf("segments from seed %llu\n", static_cast<unsigned long long>(seed));
   // Segments until 30 are compared (the fit rejects 45-70 % of these random
   // ones itself: weak geometry, outliers), at most 240: with a fixed 60 the
@@ -203,8 +202,17 @@ void lands_on_ceres_optimum(bool rigid) {
   EXPECT_LT(worst_rot, 0.15);
 }
 
-TEST(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) { lands_on_ceres_optimum(false); }
-TEST(RelPoseFitCeres, RigidFitLandsOnCeresOptimum) { lands_on_ceres_optimum(true); }
+// Seeds (tests/support/test_seeds.h): one ordinary, and the seed on which a
+// fixed 60 segments gave only 13 comparisons (above; now 30 of 108), for
+// both track models. Seeds 1-300 swept (tools/sweep-tests): no failure.
+class RelPoseFitCeres : public ::testing::TestWithParam<uint64_t> {};
+INSTANTIATE_TEST_SUITE_P(Seeds, RelPoseFitCeres, ::testing::ValuesIn(testing::test_seeds({1})), testing::seed_name);
+MAGSTRIDE_KNOWN_SEEDS_SUITE(RelPoseFitCeresKnownSeeds, RelPoseFitCeres, 1522448901402216619u);
+
+TEST_P(RelPoseFitCeres, FixedIterationFitLandsOnCeresOptimum) { lands_on_ceres_optimum(false, GetParam()); }
+TEST_P(RelPoseFitCeres, RigidFitLandsOnCeresOptimum) { lands_on_ceres_optimum(true, GetParam()); }
+TEST_P(RelPoseFitCeresKnownSeeds, FixedIterationFitLandsOnCeresOptimum) { lands_on_ceres_optimum(false, GetParam()); }
+TEST_P(RelPoseFitCeresKnownSeeds, RigidFitLandsOnCeresOptimum) { lands_on_ceres_optimum(true, GetParam()); }
 
 }  // namespace
 }  // namespace magstride
@@ -218,10 +226,15 @@ namespace {
 // field's magnitude, which leaves the 6 dof ill-conditioned (measured on
 // these segments: median 11-18 mm from the truth, against 1.4-2.0 mm for A,
 // from ~22 mm uncorrected; tools/accuracy's figures are in docs/relpose-fit.md).
-TEST(RelPoseFitVariantB, FindsTheGeomagneticMagnitudeOnCleanSegments) {
-  std::mt19937_64 rng(std::random_device{}());
-  const uint64_t seed = rng();
-  rng.seed(seed);
+// Two fixed seeds (tests/support/test_seeds.h); the CI run that met 5.4 uT
+// (below) printed no seed, and seeds 1-300 swept found none failing.
+class RelPoseFitVariantB : public ::testing::TestWithParam<uint64_t> {};
+INSTANTIATE_TEST_SUITE_P(Seeds, RelPoseFitVariantB, ::testing::ValuesIn(testing::test_seeds({1, 2})),
+                         testing::seed_name);
+
+TEST_P(RelPoseFitVariantB, FindsTheGeomagneticMagnitudeOnCleanSegments) {
+  const uint64_t seed = GetParam();
+  std::mt19937_64 rng(seed);
   std::printf("variant-B segments from seed %llu\n", static_cast<unsigned long long>(seed));
   std::vector<double> mag_err;
   RelPoseFitConfig<double> cfg_a, cfg_b;
@@ -233,7 +246,7 @@ TEST(RelPoseFitVariantB, FindsTheGeomagneticMagnitudeOnCleanSegments) {
     Eigen::Vector3d T_true, rot_true;
     const SegmentBuffer<double> seg = random_segment(rng, T_true, rot_true, true);
     const RelPoseFitResult<double> a = fit_a.fit(seg), b = fit_b.fit(seg);
-    if (b.status == FitStatus::kTooFewSamples) continue;
+    if (b.status == FitStatus::kTooFewSamples || b.status == FitStatus::kPredictionFailed) continue;
     ASSERT_TRUE(b.T_c_m.allFinite() && b.rot_c_rad.allFinite());
     // The ambient of variant A is the field vector; B's is its magnitude.
     if (a.status == FitStatus::kOk) {
@@ -315,12 +328,11 @@ SegmentBuffer<double> random_sensor_swing(std::mt19937_64& rng) {
   return seg;
 }
 
-TEST(RelPoseFitCeres, Step4FitLandsOnCeresOptimum) {
+TEST_P(RelPoseFitCeres, Step4FitLandsOnCeresOptimum) {
   RelPoseFitConfig<double> cfg;
   const RelPoseFit<double> fit(cfg, DipoleField<double>(Eigen::Vector3d(0, 0, kMoment), Eigen::Vector3d::Zero()));
-  std::mt19937_64 rng(std::random_device{}());
-  const uint64_t seed = rng();
-  rng.seed(seed);
+  const uint64_t seed = GetParam();
+  std::mt19937_64 rng(seed);
   std::printf("step-4 segments from seed %llu\n", static_cast<unsigned long long>(seed));
   int compared = 0, passed = 0;
   double worst_T = 0, worst_rot = 0, worst_T_refused = 0, worst_rot_refused = 0;
