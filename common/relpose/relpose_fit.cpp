@@ -27,9 +27,18 @@ bool RelPoseFit<T>::predict(const RelPoseSample<T>& s, const Vec3<T>& pivot, con
   return predict_with_track(s, pivot, T_c, C_c, C_c, true, b_uT, J);
 }
 
+// common/eigen.h's series where it holds (every correction and search start
+// is far inside 0.8 rad), libm beyond, as quat_from_rotvec: the same bits on
+// the MCU, the posix build and the evaluation.
 template <typename T>
 Mat3<T> RelPoseFit<T>::heading_turn(T heading_rad) {
-  const T c = std::cos(heading_rad), sn = std::sin(heading_rad);
+  T c, sn;
+  if (std::fabs(heading_rad) <= T(0.8)) {
+    sin_cos_series(heading_rad, sn, c);
+  } else {
+    c = std::cos(heading_rad);
+    sn = std::sin(heading_rad);
+  }
   Mat3<T> Rz;
   Rz << c, -sn, T(0), sn, c, T(0), T(0), T(0), T(1);
   return Rz;
