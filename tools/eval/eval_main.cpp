@@ -107,22 +107,7 @@ const CLI::Validator kPositive(
     "");
 
 // An option's help in lines of at most 64 characters (CLI11 indents them).
-std::string wrap(const std::string& text) {
-  std::string out, line;
-  size_t pos = 0;
-  while (pos < text.size()) {
-    size_t end = text.find(' ', pos);
-    if (end == std::string::npos) end = text.size();
-    const std::string word = text.substr(pos, end - pos);
-    if (!line.empty() && line.size() + 1 + word.size() > 64) {
-      out += line + "\n";
-      line.clear();
-    }
-    line += (line.empty() ? "" : " ") + word;
-    pos = end + 1;
-  }
-  return out + line;
-}
+std::string wrap(const std::string& text) { return eval::wrapped(text, 64, 0); }
 
 void add_options(CLI::App& app, Args& a) {
   app.add_option("recording", a.recordings, wrap("the recording (CSV with its JSON sidecar)"))

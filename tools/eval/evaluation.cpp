@@ -325,30 +325,9 @@ std::string range_words(const Setting& s) {
 }
 }  // namespace
 
-const std::vector<std::string>& param_names() {
-  static const std::vector<std::string> names = [] {
-    std::vector<std::string> n;
-    for (int i = 0; i < setting_count(); ++i)
-      if (setting_at(i).set_by == nullptr) n.emplace_back(setting_at(i).name);
-    return n;
-  }();
-  return names;
-}
-
 bool is_known_param(const std::string& name) {
   const Setting* s = find_setting(name.c_str());
   return s != nullptr && s->set_by == nullptr;
-}
-
-bool param_value_ok(const std::string& name, double value, std::string& why) {
-  const Setting* s = find_setting(name.c_str());
-  if (s == nullptr) {
-    why = "is no setting";
-    return false;
-  }
-  if (setting_value_ok(*s, value)) return true;
-  why = range_words(*s);
-  return false;
 }
 
 bool check_param(const std::string& name, double value, std::string& error) {
@@ -361,11 +340,10 @@ bool check_param(const std::string& name, double value, std::string& error) {
     error = name + " is not set this way: " + s->set_by + " sets it";
     return false;
   }
-  std::string why;
-  if (!param_value_ok(name, value, why)) {
+  if (!setting_value_ok(*s, value)) {
     char got[48];
     std::snprintf(got, sizeof got, ", got %.17g", value);
-    error = name + " " + why + got;
+    error = name + " " + range_words(*s) + got;
     return false;
   }
   return true;
@@ -399,8 +377,8 @@ std::string help_text(const Setting& s) {
   return h;
 }
 
-// `text` in lines of at most `width` characters, broken at spaces, each
-// after the first indented by `indent`.
+}  // namespace
+
 std::string wrapped(const std::string& text, size_t width, size_t indent) {
   std::string out, line;
   size_t pos = 0;
@@ -417,7 +395,6 @@ std::string wrapped(const std::string& text, size_t width, size_t indent) {
   }
   return out + line;
 }
-}  // namespace
 
 std::string settings_table_text() {
   size_t w[5] = {4, 4, 7, 5, 5};  // name, unit, default, range, where

@@ -50,12 +50,13 @@ bool read_zv_labels(const std::string& path, const std::string& column, std::vec
 // Whether --set and a .nav may set `name`: a setting of the table
 // (common/pipeline/settings.h) that no other source sets (Setting::set_by).
 bool is_known_param(const std::string& name);
-// Whether `value` is one `name` takes: false with what it must be in `why`.
-bool param_value_ok(const std::string& name, double value, std::string& why);
-// Both, the one check for --set and a .nav: false with the whole message
+// The one check for --set and a .nav: false with the whole message
 // (unknown name, set elsewhere, or what the value must be and what it was).
 bool check_param(const std::string& name, double value, std::string& error);
-const std::vector<std::string>& param_names();
+// `text` in lines of at most `width` characters, broken at spaces, each
+// after the first indented by `indent` (the settings' help, the --help text).
+std::string wrapped(const std::string& text, size_t width, size_t indent);
+
 // The settings table as magstride-eval --list-settings prints it: name,
 // unit, default, range, where, help; one row each.
 std::string settings_table_text();

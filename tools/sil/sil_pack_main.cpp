@@ -130,7 +130,7 @@ void set_geometry(const rec::Recording& r, const std::string& in_path, SilHeader
 
 // The boot's lever for the rocker ZUPT and the clip repair, as magstride-eval
 // takes them: the sidecar's boot, then the sensor's parameter set (a later
-// one wins; eval::param_value_ok has checked the clip levels' signs).
+// one wins; eval::check_param has checked the clip levels' signs).
 void set_lever_and_clip(const rec::Recording& r, const std::string& in_path, double rate_hz, SilHeader& h) {
   std::vector<std::pair<std::string, double>> params;
   std::string nav_path, err;
