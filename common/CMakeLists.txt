@@ -13,6 +13,8 @@ add_library(magstride_common STATIC
   protocol/can_protocol.cpp
   protocol/candump_log.cpp
   protocol/sil_stream.cpp
+  protocol/boot_protocol.cpp
+  protocol/firmware_image.cpp
   field/dipole_field.cpp
   field/calibration_blob.cpp
   field/tabulated_field.cpp

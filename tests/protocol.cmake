@@ -14,4 +14,4 @@ set_tests_properties(dbc_matches_cantools PROPERTIES TIMEOUT 300 RESOURCE_LOCK p
 
 # The protocol and the candump log format, unit by unit (E2E detection figures
 # print to stdout).
-magstride_test(protocol_tests unit/can_protocol_test.cpp unit/candump_log_test.cpp)
+magstride_test(protocol_tests unit/can_protocol_test.cpp unit/candump_log_test.cpp unit/boot_protocol_test.cpp)
