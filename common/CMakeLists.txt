@@ -15,6 +15,7 @@ add_library(magstride_common STATIC
   protocol/sil_stream.cpp
   protocol/boot_protocol.cpp
   protocol/firmware_image.cpp
+  protocol/boot_client.cpp
   field/dipole_field.cpp
   field/calibration_blob.cpp
   field/tabulated_field.cpp

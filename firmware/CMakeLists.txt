@@ -21,6 +21,9 @@ add_library(magstride_sil STATIC app/sil_source.cpp)
 target_link_libraries(magstride_sil PUBLIC magstride_app magstride_emul)
 target_compile_options(magstride_sil PRIVATE ${MAGSTRIDE_STRICT_WARNINGS} -fno-exceptions -fno-rtti)
 
+# The CAN bootloader's logic (and, on the host, its posix port).
+add_subdirectory(bootloader)
+
 if(MAGSTRIDE_TARGET)
   add_subdirectory(ports/cortex-m7)
 else()
@@ -43,7 +46,16 @@ else()
   # The executable itself is a host process, with exceptions (CLI11); the
   # libraries it links keep the embedded rules.
   find_package(CLI11 CONFIG REQUIRED)
+  # The posix ports' SocketCAN socket (the application and the bootloader).
+  add_library(magstride_posix_socketcan STATIC ports/posix/socketcan.cpp)
+  target_include_directories(magstride_posix_socketcan PUBLIC ${PROJECT_SOURCE_DIR})
+  target_compile_options(magstride_posix_socketcan PRIVATE -Wall -Wextra -Werror)
   add_executable(magstride-fw-posix ports/posix/main.cpp)
-  target_link_libraries(magstride-fw-posix PRIVATE magstride_app_scalar CLI11::CLI11)
+  target_link_libraries(magstride-fw-posix PRIVATE magstride_app_scalar magstride_posix_socketcan CLI11::CLI11)
   target_compile_options(magstride-fw-posix PRIVATE -Wall -Wextra -Werror)
+  # The posix boot's board: RESET and BOOT select on two GPIO lines (gpio-sim
+  # in the flashing test's VM) around the posix bootloader process.
+  add_executable(magstride-board-posix ports/posix/board_main.cpp)
+  target_link_libraries(magstride-board-posix PRIVATE CLI11::CLI11)
+  target_compile_options(magstride-board-posix PRIVATE -Wall -Wextra -Werror)
 endif()

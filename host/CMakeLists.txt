@@ -63,3 +63,15 @@ target_sources(magstride_host_crew PRIVATE crew/mqtt_feed.cpp)
 target_link_libraries(magstride_host_crew PUBLIC PkgConfig::MOSQUITTO)
 target_sources(magstride PRIVATE magstride/feed.cpp)
 target_link_libraries(magstride PRIVATE magstride_host_crew)
+
+# flash, sign and keygen: field flashing through the CAN bootloader
+# (common/protocol/boot_client.h), libsodium for SHA-256 and Ed25519,
+# libgpiod 1.6 (the v1 API) for the RESET and BOOT lines. The development
+# public key's path is compiled in, as the posix bootloader's is.
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)
+pkg_check_modules(GPIOD REQUIRED IMPORTED_TARGET libgpiod)
+target_sources(magstride PRIVATE magstride/flash.cpp magstride/flash_sign.cpp magstride/flash_image.cpp
+               magstride/flash_gpio.cpp magstride/flash_link.cpp)
+target_link_libraries(magstride PRIVATE PkgConfig::SODIUM PkgConfig::GPIOD)
+target_compile_definitions(magstride PRIVATE
+  MAGSTRIDE_DEV_PUBLIC_KEY="${PROJECT_SOURCE_DIR}/firmware/bootloader/keys/dev-ed25519.public")

@@ -33,6 +33,18 @@ magstride_test(recording_tests unit/recording_test.cpp)
 magstride_test(screen_tests unit/sample_screen_test.cpp)
 magstride_test(calib_tests unit/calib_test.cpp unit/relpose_ceres_test.cpp)
 magstride_test(firmware_tests unit/driver_test.cpp integration/fault_injection_test.cpp integration/sil_replay_test.cpp)
+# The CAN bootloader's logic on a simulated NOR flash (and the posix port's file flash).
+magstride_test(bootloader_tests unit/bootloader_test.cpp)
+target_link_libraries(bootloader_tests PRIVATE magstride_boot_host)
+target_compile_definitions(bootloader_tests PRIVATE MAGSTRIDE_BOOT_POSIX_EXE="$<TARGET_FILE:magstride-boot-posix>")
+add_dependencies(bootloader_tests magstride-boot-posix)
+# tools/flash-faults, short: 40 seeded trials (4 of each fault kind, the
+# blank-boot third included from trial 20): every restart bootable, none
+# bricked, none lost the old image to a wait.
+add_test(NAME flash_faults_short
+  COMMAND bash -c "'$<TARGET_FILE:magstride-flash-faults>' --trials 40 --seed 1 --json | python3 -c 'import json,sys; d=json.load(sys.stdin); assert all(k in d for k in (\"trials\", \"bootable\", \"bricked\", \"resumed\")), d; assert d[\"trials\"] == 40 and d[\"bootable\"] == 40 and d[\"bricked\"] == 0 and d[\"lost_old\"] == 0 and d[\"resumed\"] > 0, d; assert len(d[\"by_kind\"]) == 10; print(40, \"trials,\", d[\"resumed\"], \"resumed, 0 bricked\")'"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(flash_faults_short PROPERTIES TIMEOUT 120)
 target_link_libraries(firmware_tests PRIVATE magstride_sil)
 target_compile_definitions(firmware_tests PRIVATE MAGSTRIDE_SILPACK_EXE="$<TARGET_FILE:magstride-sil-pack>")
 add_dependencies(firmware_tests magstride-sil-pack)
@@ -43,7 +55,7 @@ magstride_test(accuracy_tests integration/accuracy_test.cpp integration/golden_r
 # and firmware/ reference no heap, exception or RTTI symbols (the linked image
 # is checked again by tools/budgets in firmware_qemu_matches_posix).
 add_test(NAME common_cortex_m7_no_heap_no_exceptions_no_rtti
-  COMMAND bash -c "cmake --preset cortex-m7 >/dev/null && cmake --build --preset cortex-m7 && for l in common/libmagstride_common.a firmware/libmagstride_app.a firmware/libmagstride_drivers.a firmware/libmagstride_emul.a firmware/libmagstride_sil.a; do '${PROJECT_SOURCE_DIR}/tests/build/check_target_objects.sh' build/cortex-m7/$l || exit 1; done"
+  COMMAND bash -c "cmake --preset cortex-m7 >/dev/null && cmake --build --preset cortex-m7 && for l in common/libmagstride_common.a firmware/libmagstride_app.a firmware/libmagstride_drivers.a firmware/libmagstride_emul.a firmware/libmagstride_sil.a firmware/bootloader/libmagstride_boot_logic.a; do '${PROJECT_SOURCE_DIR}/tests/build/check_target_objects.sh' build/cortex-m7/$l || exit 1; done"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(common_cortex_m7_no_heap_no_exceptions_no_rtti PROPERTIES TIMEOUT 900)
 
@@ -124,6 +136,17 @@ add_test(NAME firmware_qemu_matches_posix
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(firmware_qemu_matches_posix PROPERTIES TIMEOUT 900)
 
+# The Cortex-M7 bootloader in QEMU: verify-and-jump into the signed
+# application image (its short walk runs), refusal of a flipped payload byte,
+# a bad signature, another board's image and an empty slot; its flash, RAM and
+# the verify's instruction counts (libsodium from Debian's source:
+# scripts/fetch-sources).
+add_test(NAME bootloader_qemu_verify_and_jump
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_bootloader_qemu.py"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(bootloader_qemu_verify_and_jump PROPERTIES TIMEOUT 600
+                     RESOURCE_LOCK "cortex_m7_tree;release_tree")
+
 # SocketCAN for real, on vcan in a small VM (this machine's kernel has no
 # vcan): two posix firmwares on one bus, recorded by magstride log and
 # candump, injected E2E faults, a canplayer replay, the bus load. Release tree
@@ -139,6 +162,22 @@ if(NOT MAGSTRIDE_SANITIZE)
   # Both cores: the flood's rate (asserted: a full 1 Mbit/s bus) is the
   # emulated CPU's, which a parallel test would slow.
   set_tests_properties(firmware_socketcan_vm PROPERTIES TIMEOUT 420 PROCESSORS 2)
+  # Field flashing on simulated GPIO lines in the same kind of VM: gpio-sim.ko
+  # built at test time (tests/support/build_gpio_sim.py: 14-23 s on a busy
+  # machine, kept in the build tree until its inputs change);
+  # magstride-board-posix models the boot's RESET and BOOT pins; gpiod's
+  # gpioset drives them (stage one), then magstride flash flashes the posix
+  # firmware into magstride-boot-posix over vcan0 (stage two).
+  add_test(NAME firmware_flash_vm
+    COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_flash_vm.py"
+            $<TARGET_FILE:magstride-board-posix> "${CMAKE_BINARY_DIR}/tests/gpio-sim"
+            $<TARGET_FILE:magstride> $<TARGET_FILE:magstride-boot-posix> $<TARGET_FILE:magstride-fw-posix>
+            $<TARGET_FILE:magstride-sim> $<TARGET_FILE:magstride-sil-pack>
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  # The VM 51-110 s under TCG with two vCPUs (cut at 300 s; the flash of
+  # the 725 kB image 24-65 s), as busy as the machine is. Both cores: the VM
+  # runs two vCPUs.
+  set_tests_properties(firmware_flash_vm PROPERTIES TIMEOUT 420 PROCESSORS 2)
 endif()
 
 # The document's figures are produced by a command, drawn with matplotlib as

@@ -55,3 +55,35 @@ add_test(NAME serve_browser
           $<TARGET_FILE:magstride-sil-pack>
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(serve_browser PROPERTIES TIMEOUT 180)
+
+# The host's half of the bootloader protocol (common/protocol/boot_client.h)
+# against a scripted boot on the frame level: drops, corruption, late
+# replies, resumption, refusals (the real Bootloader: tools/flash-faults).
+magstride_test(boot_client_tests unit/boot_client_test.cpp)
+
+# keygen, sign and flash --dry-run (host/magstride/flash*.cpp): key files,
+# the image layout checked with zlib, hashlib and the cryptography package's
+# Ed25519, and each refusal's exit status; flashing a boot for real:
+# tests/integration/test_flash_vm.py.
+# Debian's interpreter: the oracle is its python3-cryptography (install-deps).
+add_test(NAME host_flash_sign
+  COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_host_flash.py"
+          $<TARGET_FILE:magstride> $<TARGET_FILE:magstride-bench-sim>
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(host_flash_sign PROPERTIES TIMEOUT 120)
+
+# magstride flash against the real posix bootloader over vcan0 in a small VM
+# (no GPIO: the boot found waiting, kStart): every refusal that needs a boot
+# with its exit status (no answer, the application running, wrong hardware,
+# too large, downgrade, the boot's own signature check, a transfer cut by a
+# stopped boot, an application that never reports), a cut transfer resumed,
+# a calibration image installed, --progress's bar, the Identity printed.
+# ~80 s under TCG.
+if(NOT MAGSTRIDE_SANITIZE)
+  add_test(NAME host_flash_refusals_vm
+    COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_flash_refusals_vm.py"
+            $<TARGET_FILE:magstride> $<TARGET_FILE:magstride-boot-posix> $<TARGET_FILE:magstride-fw-posix>
+            $<TARGET_FILE:magstride-sim> $<TARGET_FILE:magstride-sil-pack> $<TARGET_FILE:magstride-bench-sim>
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(host_flash_refusals_vm PROPERTIES TIMEOUT 480 PROCESSORS 2)
+endif()

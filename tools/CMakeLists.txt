@@ -58,3 +58,11 @@ target_link_libraries(magstride-bench-fit PRIVATE magstride_common magstride_sim
 add_library(insn_budget MODULE qemu-plugin/insn_budget.c)
 set_target_properties(insn_budget PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
 target_compile_options(insn_budget PRIVATE -Wall -Wextra -Werror)
+
+# tools/flash-faults: seeded power, bus and image faults against the real
+# bootloader logic on a simulated NOR flash and the real host client.
+add_executable(magstride-flash-faults flash_faults/flash_faults_main.cpp flash_faults/fault_rig.cpp)
+target_link_libraries(magstride-flash-faults PRIVATE magstride_boot_host magstride_common CLI11::CLI11)
+target_compile_definitions(magstride-flash-faults PRIVATE
+  MAGSTRIDE_DEV_SECRET_KEY_FILE="${PROJECT_SOURCE_DIR}/firmware/bootloader/keys/dev-ed25519.secret")
+target_compile_options(magstride-flash-faults PRIVATE -Wall -Wextra -Werror)

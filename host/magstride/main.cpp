@@ -67,6 +67,9 @@ int main(int argc, char** argv) {
   cli::add_view(app, &status);
   cli::add_serve(app, &status);
   cli::add_feed(app, &status);
+  cli::add_flash(app, &status);
+  cli::add_sign(app, &status);
+  cli::add_keygen(app, &status);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

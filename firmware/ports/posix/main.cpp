@@ -9,7 +9,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <memory>
 #include <string>
+#include <vector>
 
 #include <net/if.h>
 #include <pthread.h>
@@ -22,11 +24,13 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/field/calibration_blob.h"
 #include "common/pipeline/pipeline_defaults.h"
 #include "common/protocol/candump_log.h"
 #include "common/protocol/sil_stream.h"
 #include "firmware/app/nav_app.h"
 #include "firmware/app/sil_source.h"
+#include "firmware/ports/posix/socketcan.h"
 
 using namespace magstride;
 
@@ -38,7 +42,7 @@ namespace {
 }
 
 struct PosixOptions {
-  std::string input, output, iface = "can0", socketcan, summary_json;
+  std::string input, output, iface = "can0", socketcan, summary_json, calibration;
   bool quiet = false;
   long node = 1;
   long long hardware_id = -1;  // < 0: 0x4D530000 + node
@@ -84,6 +88,12 @@ PosixOptions parse_options(int argc, char** argv) {
                  "fault_flags, and per foot the sample screen's counters,\n"
                  "numeric_resets and non_finite_outputs")
       ->type_name("F");
+  app.add_option("--calibration", o.calibration,
+                 "the magnet's calibration blob (magstride-calib export; the\n"
+                 "posix bootloader passes the installed one): decoded and\n"
+                 "checked, and its CRC-32 reported in the Identity frame.\n"
+                 "The field model itself still comes from the SIL header")
+      ->type_name("BLOB");
   app.add_flag("--quiet", o.quiet, "no summary on stderr");
   try {
     app.parse(argc, argv);
@@ -93,6 +103,23 @@ PosixOptions parse_options(int argc, char** argv) {
     die(std::string(e.what()) + " (see --help)");
   }
   return o;
+}
+
+// The blob's CRC-32 (the Identity frame's calibration_crc), after it decodes.
+uint32_t calibration_crc(const std::string& path) {
+  FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) die("--calibration " + path + ": " + std::strerror(errno), 1);
+  std::vector<uint8_t> blob(FieldCalibration::kMaxBlobBytes + 1);
+  const size_t n = std::fread(blob.data(), 1, blob.size(), f);
+  std::fclose(f);
+  auto cal = std::make_unique<FieldCalibration>();
+  size_t at = 0;
+  const BlobStatus st = n > FieldCalibration::kMaxBlobBytes ? BlobStatus::kBadSize
+                                                            : decode_calibration(blob.data(), n, *cal, &at);
+  if (st != BlobStatus::kOk) {
+    die("--calibration " + path + ": " + blob_status_text(st) + " at byte " + std::to_string(at), 1);
+  }
+  return crc32_ieee(blob.data(), n);
 }
 
 int64_t clock_ns(clockid_t id) {
@@ -148,18 +175,9 @@ class LogSink : public FrameSink {
 };
 
 int open_socketcan(const std::string& name) {
-  const int fd = ::socket(PF_CAN, SOCK_RAW, CAN_RAW);
-  if (fd < 0) die("socketcan: socket(): " + std::string(std::strerror(errno)), 1);
-  struct ifreq ifr;
-  std::memset(&ifr, 0, sizeof ifr);
-  std::strncpy(ifr.ifr_name, name.c_str(), IFNAMSIZ - 1);
-  if (::ioctl(fd, SIOCGIFINDEX, &ifr) < 0) die("socketcan: no interface '" + name + "': " + std::strerror(errno), 1);
-  struct sockaddr_can addr;
-  std::memset(&addr, 0, sizeof addr);
-  addr.can_family = AF_CAN;
-  addr.can_ifindex = ifr.ifr_ifindex;
-  if (::bind(fd, reinterpret_cast<struct sockaddr*>(&addr), sizeof addr) < 0)
-    die("socketcan: bind(" + name + "): " + std::strerror(errno), 1);
+  std::string error;
+  const int fd = posix::open_socketcan(name, nullptr, 0, &error);
+  if (fd < 0) die("socketcan: " + error, 1);
   return fd;
 }
 
@@ -286,6 +304,7 @@ int main(int argc, char** argv) {
   opt.node = static_cast<uint8_t>(o.node);
   opt.hardware_id = o.hardware_id >= 0 ? static_cast<uint32_t>(o.hardware_id) : 0x4D530000u + static_cast<uint32_t>(o.node);
   opt.sample_rate_hz = h.rate_hz;
+  if (!o.calibration.empty()) opt.calibration_crc = calibration_crc(o.calibration);
   NavApp* app = new (g_app_storage) NavApp(cfg, opt, &source);
   app->set_fault(source.init());
   LoopArgs loop{app, &reader, int64_t(1e9 / double(h.rate_hz) + 0.5), LoopStats()};
