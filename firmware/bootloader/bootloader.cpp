@@ -50,6 +50,7 @@ Bootloader::Bootloader(BootFlash& flash, BootCan& can, const BootConfig& config)
 
 BootDecision Bootloader::at_reset(bool boot_select, uint32_t now_ms) {
   start_requested_ = false;
+  verify_refusal_ = BootStatus::kOk;
   rx_ = SegmentRx{};
   load_staging();
   finish_cut_install();
@@ -249,6 +250,7 @@ void Bootloader::handle_query(QueryPage page) {
 // ---- transfer
 
 void Bootloader::handle_begin(const Request& r) {
+  verify_refusal_ = BootStatus::kOk;
   Reply out;
   out.op = Opcode::kBegin;
   const StagingRecord rec{r.target, r.image_bytes, r.image_tag};
@@ -342,7 +344,9 @@ void Bootloader::finish_segment() {
 
 void Bootloader::handle_verify() {
   if (!staging_valid_ || staged_bytes_ != staging_.image_bytes) {
-    reply_status(Opcode::kVerify, BootStatus::kNotComplete);
+    // After a refusal staging is cleared: a retry whose answer was lost
+    // hears the refusal again.
+    reply_status(Opcode::kVerify, verify_refusal_ != BootStatus::kOk ? verify_refusal_ : BootStatus::kNotComplete);
     return;
   }
   const ImageExpect expect{staging_.target, config_.hardware_id, config_.public_key, staging_.image_bytes};
@@ -351,6 +355,7 @@ void Bootloader::handle_verify() {
     staged_verified_ = true;
   } else {
     clear_staging();
+    verify_refusal_ = s;
   }
   reply_status(Opcode::kVerify, s);
 }

@@ -29,6 +29,8 @@
 // size and tag (another header on the same payload: the tag is the payload's
 // digest) must not resume into bytes rejected or already installed. A kInstall
 // repeated after a successful one (its answer lost) is answered kOk.
+// A kVerify repeated after a refusal (its answer lost) hears the refusal
+// again, not kNotComplete.
 // Left: a transfer cut before its end, then another header on the same
 // payload, resumes into the first header and fails kVerify once (staging is
 // then cleared, and the next attempt starts afresh).
@@ -125,6 +127,7 @@ class Bootloader {
 
   bool staging_valid_ = false, staged_verified_ = false;
   bool installed_ = false;  // the last kInstall since the last kBegin succeeded
+  BootStatus verify_refusal_ = BootStatus::kOk;  // the last kVerify's refusal since the last kBegin
   StagingRecord staging_;
   uint32_t staged_bytes_ = 0;  // the contiguous prefix in staging (done marks)
 

@@ -377,6 +377,8 @@ void expect_refused(SimFlash& flash, const std::vector<uint8_t>& bad, BootStatus
   ASSERT_EQ(rig.begin(bad).status, BootStatus::kOk);
   rig.send_all(bad);
   EXPECT_EQ(rig.simple(Opcode::kVerify).status, want);
+  // A retry (its first answer lost) hears the same refusal, not not_complete.
+  EXPECT_EQ(rig.simple(Opcode::kVerify).status, want);
   EXPECT_EQ(rig.simple(Opcode::kInstall).status, BootStatus::kNotComplete);
   EXPECT_TRUE(slot_holds(flash, kBoardLayout.application, old));
   EXPECT_EQ(rig.reset(false), BootDecision::kStartApplication);
