@@ -95,14 +95,13 @@ Options parse_options(int argc, char** argv) {
   return o;
 }
 
+// libsodium's decoder: every character a hex digit (strtoul would take a
+// sign or a space), exactly 32 bytes.
 bool parse_hex_key(const std::string& hex, uint8_t key[image::kPublicKeyBytes]) {
-  for (size_t i = 0; i < image::kPublicKeyBytes; ++i) {
-    char* end = nullptr;
-    const std::string byte = hex.substr(2 * i, 2);
-    key[i] = static_cast<uint8_t>(std::strtoul(byte.c_str(), &end, 16));
-    if (end != byte.c_str() + 2) return false;
-  }
-  return true;
+  size_t n = 0;
+  const char* end = nullptr;
+  return sodium_hex2bin(key, image::kPublicKeyBytes, hex.c_str(), hex.size(), nullptr, &n, &end) == 0 &&
+         n == image::kPublicKeyBytes && end == hex.c_str() + hex.size();
 }
 
 // Reads a key file; dies naming the file and what is wrong with it.
