@@ -86,6 +86,15 @@ add_test(NAME eval_bad_samples
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(eval_bad_samples PROPERTIES TIMEOUT 300)
 
+# The magnet correction's applied fits against the simulator's truth:
+# relative_fit_error_* present and finite, the 0-0.2 m band within a bound
+# (straight59 seed 1, fused; ~1 s).
+add_test(NAME eval_fit_truth
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_fit_truth.py" $<TARGET_FILE:magstride-eval>
+          $<TARGET_FILE:magstride-sim>
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(eval_fit_truth PROPERTIES TIMEOUT 120)
+
 # magstride-eval --list-settings: a row per setting of the table, each with
 # its unit, default, range and where it applies (the table's own checks:
 # unit/cast_config_test.cpp).
@@ -97,6 +106,13 @@ add_test(NAME accuracy_tool_json_interface
   COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_accuracy_tool.py"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(accuracy_tool_json_interface PROPERTIES TIMEOUT 600)
+
+# The acquisition sweep's JSON interface, and its fixed seeds (1-5 of
+# acquire25) lock: tools/acquisition --seeds 5 on the tools built here (~5 s).
+add_test(NAME acquisition_tool_json_interface
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_acquisition_tool.py" "${CMAKE_BINARY_DIR}"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(acquisition_tool_json_interface PROPERTIES TIMEOUT 120)
 
 # A long shift, short: tools/soak --hours 0.05, three simulated
 # minutes with two remote-IMU outages through one posix firmware process: no

@@ -5,6 +5,7 @@ namespace magstride {
 template <typename T>
 void ErrorStateFilter<T>::reset() {
   P_.setZero();
+  clone_.active = false;
   const auto sq = [](T x) { return x * x; };
   for (int i = 0; i < 3; ++i) {
     P_(kPos + i, kPos + i) = sq(noise_.init_pos_sigma_m);
@@ -37,6 +38,16 @@ void ErrorStateFilter<T>::predict(const Vec3<T>& f_n_mps2, const Quat<T>& q_nav_
                                    M.template block<9, 3>(0, kAccBias).lazyProduct(Cdt.transpose());
   MAt.template block<9, 3>(0, 6) = -M.template block<9, 3>(0, kGyroBias).lazyProduct(Cdt.transpose());
 
+  if (clone_.active) {
+    // Pcx F' = Pcx + Pcx A', A's blocks as above.
+    const Eigen::Matrix<T, 6, kN>& C = clone_.Pcx;
+    Eigen::Matrix<T, 6, 9> CAt;
+    CAt.template leftCols<3>() = dt_s * C.template middleCols<3>(kVel);
+    CAt.template middleCols<3>(3) = -C.template middleCols<3>(kAtt).lazyProduct(Fdt.transpose()) -
+                                    C.template middleCols<3>(kAccBias).lazyProduct(Cdt.transpose());
+    CAt.template rightCols<3>() = -C.template middleCols<3>(kGyroBias).lazyProduct(Cdt.transpose());
+    clone_.Pcx.template leftCols<9>() += CAt;
+  }
   P_.template block<9, kN>(0, 0) += M;
   P_.template block<kN, 9>(0, 0) += M.transpose();
   P_.template block<9, 9>(0, 0) += MAt;
@@ -95,6 +106,10 @@ T ErrorStateFilter<T>::update_block(NavState<T>& state, int block, const Vec3<T>
   // At 15x15x3 multiply-adds instead of the 2 x 15^3 of the product form; the
   // hour-long float test guards positive definiteness.
   const Eigen::Matrix<T, 3, kN> Pb = PHt.transpose();
+  if (clone_.active) {
+    const Eigen::Matrix<T, 6, 3> CHt = clone_.Pcx.template middleCols<3>(block);
+    clone_.template update<3>(CHt.lazyProduct(S_inv), CHt, Pb, innovation);
+  }
   apply_gain<3>(state, K, Pb, S, innovation);
   return innovation.dot(S_inv * innovation);
 }
@@ -122,7 +137,48 @@ bool ErrorStateFilter<T>::update_pose(NavState<T>& state, const Eigen::Matrix<T,
   // blocked solve and its heap fallback).
   Eigen::Matrix<T, kN, 6> K;
   for (int i = 0; i < kN; ++i) K.row(i) = llt.solve(Vec6(Pb.col(i))).transpose();
+  if (clone_.active) {
+    Mat6 CHt;
+    CHt.template leftCols<3>() = clone_.Pcx.template middleCols<3>(kPos);
+    CHt.template rightCols<3>() = clone_.Pcx.template middleCols<3>(kAtt);
+    Mat6 L;
+    for (int i = 0; i < 6; ++i) L.row(i) = llt.solve(Vec6(CHt.row(i).transpose())).transpose();
+    clone_.template update<6>(L, CHt, Pb, innovation);
+  }
   apply_gain<6>(state, K, Pb, S, innovation);
+  return true;
+}
+
+template <typename T>
+void ErrorStateFilter<T>::clone_pose() {
+  Eigen::Matrix<T, 6, kN> rows;
+  rows.template topRows<3>() = P_.template middleRows<3>(kPos);
+  rows.template bottomRows<3>() = P_.template middleRows<3>(kAtt);
+  clone_.take(rows, kPos, kAtt);
+}
+
+template <typename T>
+bool ErrorStateFilter<T>::update_clone(NavState<T>& state, const Eigen::Matrix<T, 6, 1>& innovation,
+                                       const Eigen::Matrix<T, 6, 6>& R, T gate, T* nis) {
+  using Mat6 = Eigen::Matrix<T, 6, 6>;
+  using Vec6 = Eigen::Matrix<T, 6, 1>;
+  if (!clone_.active) return false;
+  // The measurement is of c: H_aug = [I 0], S = Pcc + R, K = Pxc S^-1, and
+  // the innovation is what the updates since the clone have not already
+  // taken (shift).
+  const Vec6 y = innovation - clone_.shift;
+  const Mat6 S = clone_.Pcc + R;
+  const Eigen::LLT<Mat6> llt(S);
+  if (llt.info() != Eigen::Success) return false;
+  const T d2 = y.dot(llt.solve(y));
+  if (nis) *nis = d2;
+  if (!(d2 <= gate)) return false;
+  Eigen::Matrix<T, kN, 6> K;
+  for (int i = 0; i < kN; ++i) K.row(i) = llt.solve(Vec6(clone_.Pcx.col(i))).transpose();
+  P_ -= K.lazyProduct(clone_.Pcx);
+  P_ = T(0.5) * (P_ + P_.transpose()).eval();
+  inject(state, K.lazyProduct(y));
+  clone_.active = false;
   return true;
 }
 

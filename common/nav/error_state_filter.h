@@ -18,6 +18,7 @@
 #pragma once
 
 #include "common/eigen.h"
+#include "common/nav/pose_clone.h"
 #include "common/nav/strapdown.h"
 
 namespace magstride {
@@ -96,6 +97,20 @@ class ErrorStateFilter {
   // Adds the error estimate to the nominal state (the error is then zero).
   static void inject(NavState<T>& state, const ErrVec& dx);
 
+  // The pose error now is cloned (PoseClone); every later predict and
+  // update carries it until update_clone() or drop_clone(). A covariance
+  // written from outside (restart, merge) must drop it.
+  void clone_pose();
+  void drop_clone() { clone_.active = false; }
+  bool has_clone() const { return clone_.active; }
+  // A measurement of the pose error at the clone's instant (innovation
+  // against the pose estimate then, as it was; covariance R), gated: NIS
+  // above gate, nothing changes. The clone is used up.
+  bool update_clone(NavState<T>& state, const Eigen::Matrix<T, 6, 1>& innovation,
+                    const Eigen::Matrix<T, 6, 6>& R, T gate, T* nis);
+  // The clone's pose covariance (for a gate or a share's weight).
+  const Eigen::Matrix<T, 6, 6>& clone_covariance() const { return clone_.Pcc; }
+
  private:
   // Measurement of one 3-vector block of the error state with isotropic noise.
   T update_block(NavState<T>& state, int block, const Vec3<T>& innovation, T sigma);
@@ -109,6 +124,7 @@ class ErrorStateFilter {
 
   FilterNoise<T> noise_;
   Cov P_;
+  PoseClone<T, kN> clone_;
 };
 
 extern template class ErrorStateFilter<float>;

@@ -179,6 +179,7 @@ void FootNavigator<T>::restart_after_gap(const ImuSample<T>& sample, FootOutput<
   const Quat<T> turn = quat_from_rotvec(Vec3<T>(T(0), T(0), gap_dyaw_rad_));
   state_.q_nav_from_body = (turn * heading * level).normalized();
   using F = ErrorStateFilter<T>;
+  filter_.drop_clone();  // the pose it cloned is not the one the restart continues
   auto& P = filter_.covariance();
   const T sp = config_.restart_pos_sigma_m, sv = config_.restart_vel_sigma_mps, sy = config_.restart_yaw_sigma_rad;
   for (int i = 0; i < 3; ++i) {
@@ -268,6 +269,7 @@ void FootNavigator<T>::restart_from(const NavState<T>& good, const typename Erro
   // biases and tilt (re-initialised, the restarted foot re-learned them and
   // ended 2.6 m off after 30 m in NumericGuard's test).
   filter_.covariance() = good_P;
+  filter_.drop_clone();
   strapdown_.reset_history();
   note_gap(Vec3<T>::Zero(), T(0));
 }

@@ -300,6 +300,8 @@ constexpr Setting kSettings[] = {
          "1: patent's fits turn both feet, each by its share of the heading error"),
     integer("fit_delay_samples", "samples", 0, in(0, 65535), S::kCorrection, MS_RELPOSE(apply_delay_samples),
             "the firmware's deferred fit: the correction lands this many samples after the stance end"),
+    flag("fit_clone", true, S::kCorrection, MS_RELPOSE(fit_clone),
+         "fused: 1 a step-3 fit lands on a clone of the magnet foot's pose at its strongest reading"),
     integer("search_delay_factor", "", 3, in(0, 1000), S::kCorrection, MS_RELPOSE(search_delay_factor),
             "a searched segment's correction lands this many times later"),
     set_by(flag("fit_in_step", true, S::kCorrection, MS_RELPOSE(fit_in_step),

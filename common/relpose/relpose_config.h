@@ -92,6 +92,11 @@ struct RelPoseConfig {
   // 0: fit and apply at the stance end, in the step. > 0: see "Scheduling"
   // (relpose_corrector.h) and DeferredFit.
   int apply_delay_samples = 0;
+  // Fused mode, step 3: the fit is a measurement of the magnet foot's pose
+  // at its segment's strongest reading, landed through a clone of that pose
+  // (PoseClone) instead of as the pose at landing (docs/relpose-fit.md,
+  // "Where the correction lands").
+  bool fit_clone = true;
   // A searched segment's fit (~3 fits' work, above) is applied this many
   // times apply_delay_samples after its stance end, so that its share of the
   // CPU stays that of one fit (docs/firmware.md, budgets). Step 4 is not run

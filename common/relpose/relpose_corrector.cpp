@@ -43,7 +43,12 @@ bool RelPoseCorrector<T>::step_at(FootNavigator<T>& left, FootNavigator<T>& righ
   lock_.refresh_anchor(left);
   // Step 4 is not run while searching: the lock is unknown then.
   const bool swing = (config_.sensor_swing_fits || config_.mode == CorrectionMode::kChain) && !lock_.searching();
+  if (oR.event == StanceEvent::kStanceStart && !clone_.reserved) {
+    if (clone_.in_segment) left.mutable_filter().drop_clone();
+    clone_.forget();
+  }
   SegmentBuffer<T>* ended = buffers_.step(oL, oR, mag_valid, swing, [&]() {
+    if (oR.in_stance) clone_if_peak(left, mag_uT);
     return reading_.sample(left.state(), right.state(), back, mag_uT);
   });
   if (config_.apply_delay_samples > 0) return step_deferred(left, right, ended, result);
@@ -84,7 +89,28 @@ FitJob<T> RelPoseCorrector<T>::make_job(const FootNavigator<T>& left, const Foot
       CorrectionGeometry<T>::magnet_pos_m(left, config_.magnet_pos_left_body_m), lock_.anchor_m());
   job.feet.left_m = left.state().pos_n_m;
   job.feet.right_m = right.state().pos_n_m;
+  if (ended.kind() == SegmentKind::kSensorStill) reserve_clone(job);
   return job;
+}
+
+template <typename T>
+void RelPoseCorrector<T>::clone_if_peak(FootNavigator<T>& left, const Vec3<T>& mag_uT) {
+  if (!config_.fit_clone || config_.mode != CorrectionMode::kFused || clone_.reserved) return;
+  const T b_uT = mag_uT.norm();
+  if (b_uT <= clone_.peak_uT) return;
+  left.mutable_filter().clone_pose();
+  clone_.peak_uT = b_uT;
+  clone_.in_segment = true;
+  clone_.left_m = left.state().pos_n_m;
+}
+
+template <typename T>
+void RelPoseCorrector<T>::reserve_clone(FitJob<T>& job) {
+  job.clone = clone_.in_segment;
+  job.clone_left_m = clone_.left_m;
+  clone_.reserved = clone_.in_segment;
+  clone_.in_segment = false;
+  clone_.peak_uT = T(-1);
 }
 
 template <typename T>
@@ -93,12 +119,12 @@ bool RelPoseCorrector<T>::land_deferred(FootNavigator<T>& left, FootNavigator<T>
   const RelPoseFitResult<T>* r = deferred_.take_due();
   if (!r) {
     ++counters_.late;
+    if (deferred_.job().clone) {
+      left.mutable_filter().drop_clone();
+      clone_.reserved = false;
+    }
     return false;
   }
-  // The error the fit measured is the one at the stance end: the lever of
-  // its rotation is where the foot was then (the job's feet; the foot's own
-  // drift since is not in the fit: over the plain delay, 0.2 s, small next
-  // to the fit's uncertainty; a searched segment's may land a step later).
   finish(left, right, deferred_.job(), *r, result);
   return true;
 }
@@ -106,7 +132,18 @@ bool RelPoseCorrector<T>::land_deferred(FootNavigator<T>& left, FootNavigator<T>
 template <typename T>
 void RelPoseCorrector<T>::finish(FootNavigator<T>& left, FootNavigator<T>& right, const FitJob<T>& job,
                                  const RelPoseFitResult<T>& r, RelPoseFitResult<T>* result) {
-  const Outcome outcome = judge_and_apply(left, right, job, r);
+  // The correction turns each foot about where it is now, not where it was
+  // at the stance end: the heading error the fit measured has turned the
+  // foot's travel since as well (equal when the fit lands at once).
+  FitJob<T> landing = job;
+  landing.feet.left_m = left.state().pos_n_m;
+  landing.feet.right_m = right.state().pos_n_m;
+  const Outcome outcome = judge_and_apply(left, right, landing, r);
+  if (job.clone) {
+    // Landed or not, the clone was this fit's only.
+    left.mutable_filter().drop_clone();
+    clone_.reserved = false;
+  }
   count(job, r, outcome);
   if (result) *result = r;
   if (job.kind == SegmentKind::kSensorStill) lock_.note_step3_fit(outcome == Outcome::kApplied, left);
@@ -132,7 +169,9 @@ typename RelPoseCorrector<T>::Outcome RelPoseCorrector<T>::judge_and_apply(FootN
     patent_.apply(step4 ? right : left, step4 ? left : right, step4, r, step4 ? job.feet.right_m : job.feet.left_m);
     return Outcome::kApplied;
   }
-  return fused_.apply(left, right, step4, r, job.feet, job.search, reach) ? Outcome::kApplied : Outcome::kGated;
+  return fused_.apply(left, right, step4, r, job.feet, job.search, reach, job.clone ? &job.clone_left_m : nullptr)
+             ? Outcome::kApplied
+             : Outcome::kGated;
 }
 
 template <typename T>

@@ -31,8 +31,16 @@
 // firmware cannot run it inside the fixed-rate step without making samples
 // late. With apply_delay_samples > 0 the segment is handed over at the
 // stance end, the fit runs wherever the caller chooses (run_pending_fit())
-// and its correction lands a fixed number of steps after the stance end, so
+// and its correction is due a fixed number of steps after the stance end, so
 // the result does not depend on where or how fast the fit ran.
+//
+// Landing: a correction turns each foot about where it is when it lands
+// (the heading error the fit measured has turned the foot's travel since the
+// segment ended as well). With fit_clone (fused, step 3) the fit is a
+// measurement of the magnet foot's pose at the segment's strongest reading,
+// cloned then (PoseClone): the ZUPTs between that reading and the landing
+// have corrected part of the same error, and the clone's cross-covariance
+// says how much, so the result no longer depends on when it lands.
 #pragma once
 
 #include <cstdint>
@@ -100,6 +108,7 @@ class RelPoseCorrector {
   // gates the right fits out).
   void note_restart() {
     lock_.note_restart();
+    clone_.forget();
     reading_.forget();
     fused_.cancel_other_share();
     buffers_.clear();
@@ -150,6 +159,20 @@ class RelPoseCorrector {
   DeferredFit<T> deferred_;
   PatentCorrection<T> patent_;
   FusedCorrection<T> fused_;
+  // fit_clone: the magnet foot's pose is cloned at the step-3 segment's
+  // strongest reading; the clone stays reserved for that segment's fit
+  // until it lands.
+  struct CloneTracker {
+    T peak_uT = T(-1);        // the strongest reading of the segment so far
+    bool in_segment = false;  // the filter's clone is this segment's
+    bool reserved = false;    // ... or an ended segment's, not landed yet
+    Vec3<T> left_m = Vec3<T>::Zero();
+    void forget() { peak_uT = T(-1), in_segment = false, reserved = false; }
+  } clone_;
+  // A reading of a step-3 segment: cloned if it is the strongest yet.
+  void clone_if_peak(FootNavigator<T>& left, const Vec3<T>& mag_uT);
+  // The clone's segment ended: it is reserved for its fit (job).
+  void reserve_clone(FitJob<T>& job);
   RelPoseCounters counters_;
 };
 

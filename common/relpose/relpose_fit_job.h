@@ -23,6 +23,10 @@ struct FitJob {
   Vec3<T> anchor_m = Vec3<T>::Zero();  // the magnet where the lock last held
   T heading_reach_m = T(0);          // SegmentSearch::heading_reach_m at the stance end
   FeetPositions<T> feet;
+  // fit_clone: the magnet foot's pose was cloned at the segment's strongest
+  // reading (ErrorStateFilter::clone_pose), where it stood then.
+  bool clone = false;
+  Vec3<T> clone_left_m = Vec3<T>::Zero();
 };
 
 }  // namespace magstride

@@ -32,6 +32,7 @@ void FrameMerge<T>::merge(FootNavigator<T>& left, const FootNavigator<T>& right)
   L.pos_n_m = R.pos_n_m + qyaw * config_.initial_offset_m;
   // The position and the heading start from the donning guess's sigmas,
   // uncorrelated with the rest.
+  left.mutable_filter().drop_clone();
   auto& P = left.mutable_filter().covariance();
   using F = ErrorStateFilter<T>;
   const T sp = config_.initial_pos_sigma_m, sy = config_.initial_yaw_sigma_rad;

@@ -21,10 +21,13 @@ class FusedCorrection {
   // its position variance first opened by search_reach_m when searched.
   // False when the gate refused it. With fused_both_feet the other foot's
   // share is then due at the next step.
+  // With clone_left_m (not null, step 3) the moved foot's update is of its
+  // pose cloned at that position (ErrorStateFilter::update_clone).
   bool apply(FootNavigator<T>& left, FootNavigator<T>& right, bool step4, const RelPoseFitResult<T>& r,
-             const FeetPositions<T>& feet, bool searched, T search_reach_m);
-  // The other foot's share, if one is due: applied, and that foot returned
-  // (0 left, 1 right; before: its state until now), else -1.
+             const FeetPositions<T>& feet, bool searched, T search_reach_m, const Vec3<T>* clone_left_m);
+  // The other foot's share, if one is due: applied about where that foot is
+  // now, and the foot returned (0 left, 1 right; before: its state until
+  // now), else -1.
   int apply_other_share(FootNavigator<T>& left, FootNavigator<T>& right, NavState<T>& before);
   // A restart: the share due holds poses from before it.
   void cancel_other_share() { other_foot_ = -1; }
@@ -34,9 +37,12 @@ class FusedCorrection {
   using Mat6 = Eigen::Matrix<T, 6, 6>;
 
   const RelPoseConfig<T>& config_;
+  // The share due, as the inverse of the moved foot's correction.
+  void land_other_share(FootNavigator<T>& left, FootNavigator<T>& right);
+
   int other_foot_ = -1;  // the foot whose share is due (0 left, 1 right), -1 none
-  Vec6 other_z_ = Vec6::Zero();
-  Mat6 other_R_ = Mat6::Zero();
+  RelPoseFitResult<T> other_fit_;
+  Mat6 other_P_moved_ = Mat6::Zero();  // the moved foot's pose covariance before its update
 };
 
 extern template class FusedCorrection<float>;

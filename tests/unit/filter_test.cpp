@@ -190,36 +190,140 @@ TEST(ErrorStateFilter, FloatCovarianceStaysSymmetricPositiveDefiniteForAnHour) {
 namespace magstride {
 namespace {
 
-// The block-sparse prediction equals the dense F P F' + Q it replaces.
-TEST(ErrorStateFilter, SparsePredictionEqualsDenseProduct) {
-  FilterNoise<double> noise;
-  ErrorStateFilter<double> filter(noise);
-  sim::Rng rng(11);
-  // A dense, correlated P to start from.
-  Eigen::Matrix<double, 15, 15> L;
-  for (int i = 0; i < 15; ++i)
-    for (int j = 0; j < 15; ++j) L(i, j) = j <= i ? rng.normal(0.1) : 0.0;
-  filter.covariance() = L * L.transpose() + 1e-6 * Eigen::Matrix<double, 15, 15>::Identity();
-  const Eigen::Matrix<double, 15, 15> P0 = filter.covariance();
-  const Eigen::Vector3d f(1.2, -0.4, 9.9);
-  const Eigen::Quaterniond q(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, -1, 0.2).normalized()));
-  const double dt = 0.0025;
-  filter.predict(f, q, dt);
-
+// The dense transition F = I + A the block-sparse prediction stands for.
+Eigen::Matrix<double, 15, 15> dense_transition(const Eigen::Vector3d& f, const Eigen::Quaterniond& q, double dt) {
   Eigen::Matrix<double, 15, 15> F = Eigen::Matrix<double, 15, 15>::Identity();
   const Eigen::Matrix3d C = q.toRotationMatrix();
   F.block<3, 3>(0, 3) = Eigen::Matrix3d::Identity() * dt;
   F.block<3, 3>(3, 6) = -skew(Eigen::Vector3d(f)) * dt;
   F.block<3, 3>(3, 9) = -C * dt;
   F.block<3, 3>(6, 12) = -C * dt;
-  Eigen::Matrix<double, 15, 15> P = F * P0 * F.transpose();
+  return F;
+}
+
+// Q added to P's filter block starting at row/column `at`.
+template <typename Mat>
+void add_process_noise(const FilterNoise<double>& noise, double dt, int at, Mat& P) {
   for (int i = 0; i < 3; ++i) {
-    P(3 + i, 3 + i) += noise.accel_noise_mps2_rthz * noise.accel_noise_mps2_rthz * dt;
-    P(6 + i, 6 + i) += noise.gyro_noise_radps_rthz * noise.gyro_noise_radps_rthz * dt;
-    P(9 + i, 9 + i) += noise.accel_bias_rw_mps3_rthz * noise.accel_bias_rw_mps3_rthz * dt;
-    P(12 + i, 12 + i) += noise.gyro_bias_rw_radps2_rthz * noise.gyro_bias_rw_radps2_rthz * dt;
+    P(at + 3 + i, at + 3 + i) += noise.accel_noise_mps2_rthz * noise.accel_noise_mps2_rthz * dt;
+    P(at + 6 + i, at + 6 + i) += noise.gyro_noise_radps_rthz * noise.gyro_noise_radps_rthz * dt;
+    P(at + 9 + i, at + 9 + i) += noise.accel_bias_rw_mps3_rthz * noise.accel_bias_rw_mps3_rthz * dt;
+    P(at + 12 + i, at + 12 + i) += noise.gyro_bias_rw_radps2_rthz * noise.gyro_bias_rw_radps2_rthz * dt;
   }
+}
+
+// A dense, correlated covariance to start from.
+Eigen::Matrix<double, 15, 15> correlated_covariance(uint64_t seed, double sigma) {
+  sim::Rng rng(seed);
+  Eigen::Matrix<double, 15, 15> L;
+  for (int i = 0; i < 15; ++i)
+    for (int j = 0; j < 15; ++j) L(i, j) = j <= i ? rng.normal(sigma) : 0.0;
+  return L * L.transpose() + 1e-6 * Eigen::Matrix<double, 15, 15>::Identity();
+}
+
+// The block-sparse prediction equals the dense F P F' + Q it replaces.
+TEST(ErrorStateFilter, SparsePredictionEqualsDenseProduct) {
+  FilterNoise<double> noise;
+  ErrorStateFilter<double> filter(noise);
+  filter.covariance() = correlated_covariance(11, 0.1);
+  const Eigen::Matrix<double, 15, 15> P0 = filter.covariance();
+  const Eigen::Vector3d f(1.2, -0.4, 9.9);
+  const Eigen::Quaterniond q(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, -1, 0.2).normalized()));
+  const double dt = 0.0025;
+  filter.predict(f, q, dt);
+
+  Eigen::Matrix<double, 15, 15> P = dense_transition(f, q, dt) * P0 * dense_transition(f, q, dt).transpose();
+  add_process_noise(noise, dt, 0, P);
   EXPECT_LT((filter.covariance() - P).cwiseAbs().maxCoeff(), 1e-14);
+}
+
+// The pose clone (PoseClone) against the augmented filter it stands for,
+// [c; x] with 21 states, done densely: clone, then predictions, ZUPTs, a
+// pose update and a zero-rate update, then a measurement of the cloned
+// pose. The covariance and the state after it agree to rounding.
+TEST(ErrorStateFilter, PoseCloneEqualsTheAugmentedFilter) {
+  using Mat21 = Eigen::Matrix<double, 21, 21>;
+  using Vec21 = Eigen::Matrix<double, 21, 1>;
+  FilterNoise<double> noise;
+  ErrorStateFilter<double> filter(noise);
+  sim::Rng rng(23);
+  filter.covariance() = correlated_covariance(29, 0.05);
+  NavState<double> state;
+  state.vel_n_mps = Vector3d(0.3, -0.1, 0.05);
+  NavState<double> ref = state;
+  // The reference: c = the pose error [pos; att] now.
+  const int pose[6] = {0, 1, 2, 6, 7, 8};
+  Mat21 P = Mat21::Zero();
+  P.block<15, 15>(6, 6) = filter.covariance();
+  for (int i = 0; i < 6; ++i) {
+    for (int j = 0; j < 15; ++j) P(i, 6 + j) = P(6 + j, i) = filter.covariance()(pose[i], j);
+    for (int j = 0; j < 6; ++j) P(i, j) = filter.covariance()(pose[i], pose[j]);
+  }
+  Eigen::Matrix<double, 6, 1> c_est = Eigen::Matrix<double, 6, 1>::Zero();
+  filter.clone_pose();
+  ASSERT_TRUE(filter.has_clone());
+  // One update of the reference: H rows over [c; x], innovation y; x is
+  // injected into ref at once (as the filter does), c kept.
+  auto ref_update = [&](const Eigen::MatrixXd& H, const Eigen::MatrixXd& R, const Eigen::VectorXd& y) {
+    const Eigen::MatrixXd S = H * P * H.transpose() + R;
+    const Eigen::MatrixXd K = P * H.transpose() * S.inverse();
+    Vec21 e = Vec21::Zero();
+    e.head<6>() = c_est;
+    e += K * (y - H * e);
+    c_est = e.head<6>();
+    ErrorStateFilter<double>::inject(ref, e.tail<15>());
+    P = (Mat21::Identity() - K * H) * P;
+    P = 0.5 * (P + P.transpose()).eval();
+  };
+  const double dt = 0.0025;
+  for (int k = 0; k < 40; ++k) {
+    const Vector3d f(rng.normal(2.0), rng.normal(2.0), 9.81 + rng.normal(1.0));
+    const Eigen::Quaterniond q(Eigen::AngleAxisd(0.02 * k, Vector3d(0.2, -0.3, 1).normalized()));
+    filter.predict(f, q, dt);
+    Mat21 F = Mat21::Identity();
+    F.block<15, 15>(6, 6) = dense_transition(f, q, dt);
+    P = F * P * F.transpose();
+    add_process_noise(noise, dt, 6, P);
+    Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3, 21);
+    if (k % 4 == 3) {  // a ZUPT: innovation -v
+      H.block<3, 3>(0, 6 + 3).setIdentity();
+      const Eigen::VectorXd y = -ref.vel_n_mps;
+      filter.update_zero_velocity(state);
+      ref_update(H, noise.zupt_sigma_mps * noise.zupt_sigma_mps * Eigen::Matrix3d::Identity(), y);
+    } else if (k == 17) {  // a zero-rate update of the gyro bias
+      H.block<3, 3>(0, 6 + 12).setIdentity();
+      const Vector3d rate(1e-3, -2e-3, 5e-4);
+      filter.update_zero_rate(state, rate);
+      ref_update(H, noise.zaru_sigma_radps * noise.zaru_sigma_radps * Eigen::Matrix3d::Identity(), rate);
+    } else if (k == 30) {  // a pose update of the filter's own pose
+      Eigen::Matrix<double, 6, 1> z;
+      z << 0.01, -0.02, 0.005, 0.002, -0.001, 0.004;
+      const Eigen::Matrix<double, 6, 6> R = 1e-4 * Eigen::Matrix<double, 6, 6>::Identity();
+      double nis = 0;
+      ASSERT_TRUE(filter.update_pose(state, z, R, 1e30, &nis));
+      Eigen::MatrixXd Hp = Eigen::MatrixXd::Zero(6, 21);
+      for (int i = 0; i < 6; ++i) Hp(i, 6 + pose[i]) = 1.0;
+      ref_update(Hp, R, z);
+    }
+  }
+  // The measurement of the cloned pose.
+  Eigen::Matrix<double, 6, 1> z;
+  z << 0.03, 0.01, -0.02, 0.004, 0.003, -0.006;
+  const Eigen::Matrix<double, 6, 6> R = 4e-4 * Eigen::Matrix<double, 6, 6>::Identity();
+  double nis = 0;
+  ASSERT_TRUE(filter.update_clone(state, z, R, 1e30, &nis));
+  EXPECT_FALSE(filter.has_clone());
+  Eigen::MatrixXd Hc = Eigen::MatrixXd::Zero(6, 21);
+  Hc.block<6, 6>(0, 0).setIdentity();
+  ref_update(Hc, R, z);
+  EXPECT_LT((filter.covariance() - P.block<15, 15>(6, 6)).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((state.pos_n_m - ref.pos_n_m).norm(), 1e-12);
+  EXPECT_LT((state.vel_n_mps - ref.vel_n_mps).norm(), 1e-12);
+  EXPECT_LT(state.q_nav_from_body.angularDistance(ref.q_nav_from_body), 1e-12);
+  EXPECT_LT((state.accel_bias_b_mps2 - ref.accel_bias_b_mps2).norm(), 1e-12);
+  EXPECT_LT((state.gyro_bias_b_radps - ref.gyro_bias_b_radps).norm(), 1e-12);
+  // The clone moved the state: the test is not of a no-op.
+  EXPECT_GT(state.pos_n_m.norm(), 1e-3);
 }
 
 }  // namespace

@@ -207,6 +207,23 @@ void parse_args(int argc, char** argv, Args& a) {
   apply_args(a);
 }
 
+// The applied step-3 fits against the truth (fit_truth.h), where scored.
+void print_fit_truth(const nlohmann::json& m) {
+  if (!m.contains("relative_fit_error_m")) return;
+  if (!m["relative_fit_error_m"].is_number()) {
+    const auto& note = m["relative_fit_error_note"];
+    std::printf("fits vs truth  not scored: %s\n", note.is_string() ? note.get<std::string>().c_str() : "-");
+    return;
+  }
+  std::printf("fits vs truth  %.1f mm, %.2f deg RMS up to 0.5 m (%zu fits)", 1000 * m["relative_fit_error_m"].get<double>(),
+              m["relative_fit_error_deg"].get<double>(), m["relative_fit_error_fits"].get<size_t>());
+  for (const auto& b : m["relative_fit_error_bands"])
+    if (b["rms_m"].is_number())
+      std::printf("; %.2f-%.2f m %.1f mm", b["band_m"][0].get<double>(), b["band_m"][1].get<double>(),
+                  1000 * b["rms_m"].get<double>());
+  std::printf("\n");
+}
+
 // The table on stdout (without --json).
 void print_table(const rec::Recording& r, const eval::EvalResult& res, const Args& a) {
   const auto& m = res.metrics;
@@ -236,6 +253,7 @@ void print_table(const rec::Recording& r, const eval::EvalResult& res, const Arg
     if (it.key() != "total" && it.key() != "feet" && it.value().get<size_t>() > 0)
       std::printf(", %s %zu", it.key().c_str(), it.value().get<size_t>());
   std::printf("\n");
+  print_fit_truth(m);
   if (!a.plot.empty()) std::printf("\nplot           %s\n", a.plot.c_str());
   if (!a.track.empty()) std::printf("track          %s\n", a.track.c_str());
 }

@@ -19,6 +19,7 @@
 #include "common/pipeline/pipeline_defaults.h"
 #include "common/pipeline/settings.h"
 #include "tools/common/params_file.h"
+#include "tools/eval/fit_truth.h"
 
 namespace magstride::eval {
 
@@ -53,6 +54,7 @@ void allocate_tracks(const PipelineConfig<T>& cfg, size_t n, EvalResult& out) {
     if (!tr.present) continue;
     tr.pos_nav_m.assign(n, Vector3d::Zero());
     tr.yaw_nav_rad.assign(n, 0.0);
+    tr.q_nav_from_body.assign(n, Eigen::Quaterniond::Identity());
     tr.stance.assign(n, 0);
     tr.still.assign(n, 0);
   }
@@ -106,7 +108,8 @@ void store_outputs(const NavPipeline<T>& nav, const PipelineOutput<T>& o, const 
     const size_t idx = lagged_row(pushed[f], size_t(nav.foot(f).delay()));
     auto& tr = out.feet[f];
     tr.pos_nav_m[idx] = fo.state.pos_n_m.template cast<double>();
-    const Eigen::Matrix3d C = fo.state.q_nav_from_body.template cast<double>().toRotationMatrix();
+    tr.q_nav_from_body[idx] = fo.state.q_nav_from_body.template cast<double>();
+    const Eigen::Matrix3d C = tr.q_nav_from_body[idx].toRotationMatrix();
     tr.yaw_nav_rad[idx] = std::atan2(C(1, 0), C(0, 0));
     tr.stance[idx] = fo.in_stance ? 1 : 0;
     tr.still[idx] = fo.still ? 1 : 0;
@@ -126,6 +129,7 @@ void carry_forward(const std::vector<uint8_t> filled[], EvalResult& out) {
       if (filled[f][k]) continue;
       tr.pos_nav_m[k] = tr.pos_nav_m[k - 1];
       tr.yaw_nav_rad[k] = tr.yaw_nav_rad[k - 1];
+      tr.q_nav_from_body[k] = tr.q_nav_from_body[k - 1];
       tr.stance[k] = tr.stance[k - 1];
       tr.still[k] = tr.still[k - 1];
     }
@@ -799,6 +803,7 @@ double anchor_shared_frame(const rec::Recording& rec, EvalResult& out) {
     fr.rot_c_rad = Rr * fr.rot_c_rad;
     fr.world = true;
   }
+  out.world_from_shared_nav = Rr;
   tr.alignment = "shared frame: the right foot's truth pose at its alignment";
   return heading_of_body_x(rec.feet[1].gt_q_world_from_body[ar]);
 }
@@ -1003,6 +1008,7 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
   }
   json m = run_json(rec, opt, cfg, sensor_params_path, out);
   if (!score_tracks(rec, out, m, error)) return false;
+  if (opt.mode != CorrectionMode::kClassical) put_fit_truth_scores(rec, out, cfg.relpose, m);
   m["source_best_armse_m"] = nullptr;
   if (rec.has_sidecar && rec.sidecar.contains("source_results")) {
     const auto& sr = rec.sidecar["source_results"];

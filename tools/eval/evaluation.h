@@ -8,6 +8,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include "common/pipeline/nav_pipeline.h"
@@ -88,6 +89,9 @@ struct FootTrack {
   std::vector<Eigen::Vector3d> pos_nav_m;
   std::vector<Eigen::Vector3d> pos_world_m;  // aligned to the truth's frame (if any)
   std::vector<double> yaw_nav_rad;
+  // Per sample, the estimated attitude (navigation frame): the fits' rotation
+  // error against the truth (fit_truth.h).
+  std::vector<Eigen::Quaterniond> q_nav_from_body;
   std::vector<uint8_t> stance, still;
   long align_index = -1;
   FootCounters counters;
@@ -126,6 +130,9 @@ struct SampleIssues {
 struct EvalResult {
   SampleIssues issues[2];
   long merge_index = -1;   // corrected modes: when the feet began sharing a frame
+  // The truth's frame from the shared navigation frame (a turn about the
+  // vertical; pos_world = origin + this * pos_nav), where anchored.
+  Eigen::Matrix3d world_from_shared_nav = Eigen::Matrix3d::Identity();
   std::vector<FitRecord> fit_log;
   RelPoseCounters fits;
   nlohmann::json metrics;  // the --json object
