@@ -84,6 +84,7 @@ FitJob<T> RelPoseCorrector<T>::make_job(const FootNavigator<T>& left, const Foot
   job.kind = ended.kind();
   job.search = ended.kind() == SegmentKind::kSensorStill && lock_.searching();
   job.search_cursor = job.search ? search_.take_cursor() : 0;
+  job.acquisition = job.search && lock_.acquiring();
   job.anchor_m = lock_.anchor_m();
   job.heading_reach_m = search_.heading_reach_m(
       CorrectionGeometry<T>::magnet_pos_m(left, config_.magnet_pos_left_body_m), lock_.anchor_m());
@@ -169,7 +170,10 @@ typename RelPoseCorrector<T>::Outcome RelPoseCorrector<T>::judge_and_apply(FootN
     patent_.apply(step4 ? right : left, step4 ? left : right, step4, r, step4 ? job.feet.right_m : job.feet.left_m);
     return Outcome::kApplied;
   }
-  return fused_.apply(left, right, step4, r, job.feet, job.search, reach, job.clone ? &job.clone_left_m : nullptr)
+  // An acquisition's foot is where the donning guess puts it (its filter's
+  // own sigma): its position variance is not opened to the search's reach.
+  const bool opened = job.search && !job.acquisition;
+  return fused_.apply(left, right, step4, r, job.feet, opened, reach, job.clone ? &job.clone_left_m : nullptr)
              ? Outcome::kApplied
              : Outcome::kGated;
 }

@@ -19,6 +19,7 @@ template <typename T>
 struct FitJob {
   SegmentKind kind = SegmentKind::kSensorStill;
   bool search = false;               // searched (SegmentSearch) as well as fitted
+  bool acquisition = false;          // ... from the donning guess (LockTracker::acquiring)
   int search_cursor = 0;             // where in the search pattern its starts begin
   Vec3<T> anchor_m = Vec3<T>::Zero();  // the magnet where the lock last held
   T heading_reach_m = T(0);          // SegmentSearch::heading_reach_m at the stance end

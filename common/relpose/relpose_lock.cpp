@@ -9,6 +9,12 @@ void LockTracker<T>::note_merge(const FootNavigator<T>& left) {
   anchor_m_ = CorrectionGeometry<T>::magnet_pos_m(left, config_.magnet_pos_left_body_m);
   anchor_stale_ = false;
   reacquire_fits_ = kReacquireFits;
+  // Acquisition is a search from the donning guess: a first fit that has not
+  // converged (a relative heading 0.13-0.17 rad off the guess, or a donning
+  // guess 0.3 m off) is refined from its end at once, before the magnet
+  // foot's track turns away from where the magnet is (tools/acquisition).
+  searching_ = true;
+  acquiring_ = true;
 }
 
 template <typename T>
@@ -30,6 +36,7 @@ template <typename T>
 void LockTracker<T>::note_step3_fit(bool landed, const FootNavigator<T>& left) {
   if (landed) {
     searching_ = false;
+    acquiring_ = false;
     failures_in_row_ = 0;
     anchor_m_ = CorrectionGeometry<T>::magnet_pos_m(left, config_.magnet_pos_left_body_m);
   } else if (++failures_in_row_ >= config_.search_after_failures) {

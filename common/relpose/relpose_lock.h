@@ -26,6 +26,7 @@ class LockTracker {
   void note_gap() {
     reacquire_fits_ = kReacquireFits;
     searching_ = true;
+    acquiring_ = false;
     note_restart();
   }
   // A foot restarted: the anchor is taken again at the next step, once the
@@ -42,6 +43,9 @@ class LockTracker {
   void note_step3_fit(bool landed, const FootNavigator<T>& left);
 
   bool searching() const { return searching_; }
+  // Searching from the donning guess (the merge), no fit landed yet: the
+  // magnet foot's position is known to the guess's sigma, not to a stride.
+  bool acquiring() const { return acquiring_; }
   // The magnet where the lock last held: the heading starts' pivot.
   const Vec3<T>& anchor_m() const { return anchor_m_; }
 
@@ -50,6 +54,7 @@ class LockTracker {
 
   const RelPoseConfig<T>& config_;
   bool searching_ = false;  // after an outage or a lost lock, until a fit lands
+  bool acquiring_ = false;
   int failures_in_row_ = 0;
   int reacquire_fits_ = 0;
   Vec3<T> anchor_m_ = Vec3<T>::Zero();
