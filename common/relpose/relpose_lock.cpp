@@ -10,9 +10,10 @@ void LockTracker<T>::note_merge(const FootNavigator<T>& left) {
   anchor_stale_ = false;
   reacquire_fits_ = kReacquireFits;
   // Acquisition is a search from the donning guess: a first fit that has not
-  // converged (a relative heading 0.13-0.17 rad off the guess, or a donning
-  // guess 0.3 m off) is refined from its end at once, before the magnet
-  // foot's track turns away from where the magnet is (tools/acquisition).
+  // converged (the feet's relative heading 0.13-0.17 rad off the guess) is
+  // refined from its end at once, before the magnet foot's track turns away
+  // from where the magnet is (tools/acquisition: never-locking walks 5 -> 2
+  // of 1000).
   searching_ = true;
   acquiring_ = true;
 }
