@@ -41,6 +41,7 @@ def check_scored(m):
           "fused: relative_fit_error_m and _deg finite")
     check(m.get("relative_fit_error_note") is None and m.get("relative_fit_error_fits", 0) > 0,
           f"fused: scored, {m.get('relative_fit_error_fits')} applied step-3 fits")
+    check(m.get("relative_fit_error_non_finite_rows") == 0, "no row with a non-finite error (counted, not scored)")
     bands = m.get("relative_fit_error_bands") or []
     check([b["band_m"] for b in bands] == [[0.0, 0.2], [0.2, 0.35], [0.35, 0.5]], "three separation bands")
     check(all(b["n"] > 0 and all(finite(b[k]) for k in ("rms_m", "rms_deg", "height_mean_m")) for b in bands),

@@ -87,7 +87,7 @@ void put_fit_truth_scores(const rec::Recording& rec, const EvalResult& out, cons
                           json& m) {
   std::string note = unscorable(rec, out);
   Sums all, bands[kBandCount];
-  size_t fits = 0;
+  size_t fits = 0, non_finite_rows = 0;
   if (note.empty()) {
     const size_t merge = size_t(out.merge_index);
     for (const FitRecord& fr : out.fit_log) {
@@ -101,7 +101,10 @@ void put_fit_truth_scores(const rec::Recording& rec, const EvalResult& out, cons
         Vector3d e_m;
         double e_deg = 0;
         row_errors(rec, out, fr, relpose.fit.track_turns_about_vertical, k, e_m, e_deg);
-        if (!e_m.allFinite() || !std::isfinite(e_deg)) continue;
+        if (!e_m.allFinite() || !std::isfinite(e_deg)) {
+          ++non_finite_rows;  // counted, not scored
+          continue;
+        }
         all.add(e_m, e_deg);
         for (size_t b = 0; b < kBandCount; ++b)
           if (sep_m >= kFitTruthBands_m[b][0] && (sep_m < kFitTruthBands_m[b][1] || b + 1 == kBandCount))
@@ -116,6 +119,7 @@ void put_fit_truth_scores(const rec::Recording& rec, const EvalResult& out, cons
   m["relative_fit_error_bands"] = note.empty() ? bands_json(bands) : json(nullptr);
   m["relative_fit_error_rows"] = all.n;
   m["relative_fit_error_fits"] = fits;
+  m["relative_fit_error_non_finite_rows"] = non_finite_rows;
   m["relative_fit_error_note"] = note.empty() ? json(nullptr) : json(note);
 }
 

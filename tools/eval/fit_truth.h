@@ -25,7 +25,9 @@ inline constexpr double kFitTruthBands_m[][2] = {{0.0, 0.2}, {0.2, 0.35}, {0.35,
 // Puts into `m`: relative_fit_error_m and relative_fit_error_deg (RMS over
 // the rows up to 0.5 m), relative_fit_error_bands ({band_m, n, rms_m,
 // rms_deg, height_mean_m} per band), relative_fit_error_rows and _fits (what
-// was scored), and relative_fit_error_note: null where scored, else why the
+// was scored), relative_fit_error_non_finite_rows (rows whose error came out
+// non-finite: counted, not scored), and relative_fit_error_note: null where
+// scored, else why the
 // figures are null (no attitude truth for both feet, no shared frame, no
 // applied step-3 fit, no row within 0.5 m).
 void put_fit_truth_scores(const rec::Recording& rec, const EvalResult& out, const RelPoseConfig<double>& relpose,
