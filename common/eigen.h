@@ -23,6 +23,9 @@
 #endif
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <type_traits>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -119,6 +122,72 @@ inline T atan2_det(T y, T x) {
   if (swap) r = kPi / T(2) - r;   // atan(ay/ax) in [0, pi/2]
   if (x < T(0)) r = kPi - r;
   return y < T(0) ? -r : r;
+}
+
+// log2 and 2^y by series in + and x, the binary exponent taken from and
+// put into the bits directly (not libm's frexp/ldexp, whose float paths
+// differ between newlib and glibc): the same bits on every target (the
+// detector's motion-following threshold histograms and places its threshold
+// with them). log2_det(x) for finite x > 0: the mantissa is brought into
+// [1/sqrt2, sqrt2) and log2(m) = 2/ln2 atanh(z), z = (m-1)/(m+1),
+// |z| <= 0.172, series to z^13 (truncation 1e-11). exp2_det(y) for |y| < 120:
+// 2^(y - floor y) by its Taylor series to the 14th power (truncation
+// 4e-15), times 2^floor(y).
+namespace detail {
+template <typename T>
+struct FloatBits {
+  using U = std::conditional_t<sizeof(T) == 4, uint32_t, uint64_t>;
+  static constexpr int kMantissa = sizeof(T) == 4 ? 23 : 52;
+  static constexpr int kBias = sizeof(T) == 4 ? 127 : 1023;
+  static U bits(T x) {
+    U u;
+    std::memcpy(&u, &x, sizeof u);
+    return u;
+  }
+  static T value(U u) {
+    T x;
+    std::memcpy(&x, &u, sizeof x);
+    return x;
+  }
+};
+}  // namespace detail
+
+template <typename T>
+inline T log2_det(T x) {
+  using B = detail::FloatBits<T>;
+  using U = typename B::U;
+  int scale = 0;
+  if (x < T(1e-30)) {  // subnormal or tiny: normalise first (exact)
+    x *= T(1e30) * T(1e5);
+    scale = -116;  // log2(1e35) rounded: corrected below
+  }
+  const U u = B::bits(x);
+  const U exp_mask = (U(1) << (8 * sizeof(T) - 1 - B::kMantissa)) - 1;
+  int e = int((u >> B::kMantissa) & exp_mask) - B::kBias;  // x = m 2^e, m in [1, 2)
+  T m = B::value((u & ((U(1) << B::kMantissa) - 1)) | (U(B::kBias) << B::kMantissa));
+  if (m > T(1.41421356237309505)) {
+    m *= T(0.5);
+    ++e;
+  }
+  const T z = (m - T(1)) / (m + T(1)), z2 = z * z;
+  T a = T(0);
+  for (int k = 6; k >= 0; --k) a = T(1) / T(2 * k + 1) + z2 * a;
+  T r = T(e) + T(2.8853900817779268) * z * a;  // 2/ln2
+  if (scale != 0) r -= T(116.26748332105768);   // log2(1e35)
+  return r;
+}
+
+template <typename T>
+inline T exp2_det(T y) {
+  using B = detail::FloatBits<T>;
+  const T n = std::floor(y);
+  const T f = (y - n) * T(0.69314718055994531);  // ln2, f in [0, 0.694)
+  T a = T(1);
+  for (int k = 14; k >= 1; --k) a = T(1) + f / T(k) * a;
+  const int ni = int(n);
+  const int lo = 1 - B::kBias, hi = B::kBias;  // normal exponents
+  if (ni < lo || ni > hi) return std::ldexp(a, ni);
+  return a * B::value(typename B::U(ni + B::kBias) << B::kMantissa);
 }
 
 // The rotation about +z that turns the horizontal unit direction `from` onto

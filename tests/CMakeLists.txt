@@ -95,6 +95,14 @@ add_test(NAME eval_fit_truth
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(eval_fit_truth PROPERTIES TIMEOUT 120)
 
+# The per-motion figures (motions in magstride-eval --json and tools/accuracy's
+# summary) on detour_upstairs seed 1 labelled with gt_motion from its truth (~5 s).
+add_test(NAME eval_motion_figures
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_motion_figures.py" $<TARGET_FILE:magstride-eval>
+          $<TARGET_FILE:magstride-sim> "${CMAKE_BINARY_DIR}"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(eval_motion_figures PROPERTIES TIMEOUT 120)
+
 # magstride-eval --list-settings: a row per setting of the table, each with
 # its unit, default, range and where it applies (the table's own checks:
 # unit/cast_config_test.cpp).

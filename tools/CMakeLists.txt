@@ -26,7 +26,7 @@ target_link_libraries(magstride-bench-sim PRIVATE magstride_sim magstride_calib 
 target_compile_definitions(magstride-bench-sim PRIVATE MAGSTRIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(magstride-bench-sim PRIVATE -Wall -Wextra -Werror)
 
-add_library(magstride_eval STATIC eval/evaluation.cpp eval/fit_truth.cpp)
+add_library(magstride_eval STATIC eval/evaluation.cpp eval/fit_truth.cpp eval/motion_figures.cpp)
 target_include_directories(magstride_eval PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(magstride_eval PUBLIC magstride_common magstride_recording magstride_params_file)
 target_compile_options(magstride_eval PRIVATE -Wall -Wextra -Werror)

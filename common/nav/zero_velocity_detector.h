@@ -66,6 +66,34 @@ struct DetectorConfig {
   // ~30 ms it is one valley (docs/navigation.md, "Fast-gait window"). Calm
   // stances keep the short window's sharper edges.
   int fast_window = 0;  // 0 or window..kMaxWindow; unused unless adaptive
+
+  // Motion-following threshold (split, with adaptive). One fixed threshold
+  // cannot serve every motion: a slow leg lift, a step onto a ladder rung or
+  // a crawl swings with the foot turning at 0.1-0.5 rad/s, below what calls
+  // a walking foot still (PyShoe's non-level trials: best fixed threshold
+  // 1e6-3e6, against 1e7 for level walking and 1e8 for fast). What moves
+  // with the motion is the swing's own level: the statistic's recent
+  // histogram (log10 T) has two modes, still and moving, split where
+  // Otsu's between-class variance peaks. Then:
+  //  - away from a fast gait's raise, the threshold is the moving mode's
+  //    mean lowered by split_offset_decades, at most `threshold` (level
+  //    walking keeps its tuned threshold) and at least split_min_threshold;
+  //  - the gait rule's raise (above) is capped at the moving mode's mean
+  //    lowered by split_raise_cap_decades: blocks of a long slow motion
+  //    hold no stance, and their minima, which would raise it, are swing.
+  // The histogram forgets with time constant split_memory_us and is read
+  // at the end of each adapt_block_us. While either mode holds less than
+  // split_min_fraction of its weight, or their means lie closer than
+  // split_min_separation_decades (a foot standing, or never still), the
+  // split says nothing and the gait rule alone decides.
+  bool split = false;
+  int64_t split_memory_us = 5000000;
+  T split_offset_decades = T(1.25);
+  T split_raise_cap_decades = T(0.75);
+  T split_min_threshold = T(1e5);
+  T split_min_fraction = T(0.2);
+  T split_min_separation_decades = T(1.5);
+
   // Whether the decision is about the windows' centre (FootNavigator's
   // detector_centered sets it): the short window is then centred in the
   // span; otherwise both windows end at the newest sample.
@@ -77,6 +105,11 @@ class ZeroVelocityDetector {
  public:
   static constexpr int kMaxWindow = 32;
   static constexpr int kAdaptBlocks = 9;
+  // The split's histogram: log10 T from kSplitLowDecade (statistics below
+  // and above the range pile into the end bins), kSplitBinsPerDecade.
+  static constexpr int kSplitBins = 64;
+  static constexpr int kSplitBinsPerDecade = 8;
+  static constexpr int kSplitLowDecade = 2;
 
   explicit ZeroVelocityDetector(const DetectorConfig<T>& config);
 
@@ -97,6 +130,12 @@ class ZeroVelocityDetector {
   // The statistic over n samples ending `back` samples before the newest.
   T compute(int n, int back) const;
   void adapt(T statistic, int64_t time_us);
+  // The gait rule, then the split over it (threshold_ either way).
+  void adapt_split(T fast_stat, T still_stat, int64_t time_us);
+  void split_add(T statistic);
+  // At a block's end: the moving mode's level from the histogram (or
+  // none), then the histogram's forgetting.
+  void split_close();
 
   DetectorConfig<T> config_;
   Vec3<T> accel_[kMaxWindow];
@@ -112,6 +151,14 @@ class ZeroVelocityDetector {
   T block_min_;
   T block_minima_[kAdaptBlocks];
   int blocks_ = 0, block_head_ = 0;
+  // The motion-following split.
+  T split_hist_[kSplitBins];
+  T split_decay_ = T(1);        // per adapt_block_us
+  bool split_valid_ = false;    // two modes found at the last read
+  T split_threshold_;           // the split's own threshold
+  T split_raise_cap_;           // the highest raise it allows
+  int64_t split_read_us_ = 0;
+  bool gait_raised_ = false;    // threshold_ is the gait rule's raise
 };
 
 extern template class ZeroVelocityDetector<float>;

@@ -195,6 +195,24 @@ constexpr Setting kSettings[] = {
     // within its short stance, and the longer average makes its valley one
     // valley. (The detector takes a fast window shorter than its window as
     // the window.)
+    // The motion-following split (zero_velocity_detector.h; measured on
+    // PyShoe's non-level and level trials and the OpenShoe loops,
+    // docs/navigation.md "Motion-following threshold").
+    flag("adapt_split", true, S::kDetector, MS_FOOT(detector.split),
+         "1: the adaptive threshold also follows the moving mode of the statistic's recent histogram"),
+    seconds("split_memory_s", 5.0, above(0, 600), S::kDetector, C::kMicroseconds, MS_FOOT(detector.split_memory_us),
+            "the split histogram's forgetting time constant"),
+    real("split_offset", "decades", 1.25, in(0, 8), S::kDetector, MS_FOOT(detector.split_offset_decades),
+         "the split threshold's distance below the moving mode's mean, in decades of the statistic"),
+    real("split_raise_cap", "decades", 0.75, in(-8, 8), S::kDetector, MS_FOOT(detector.split_raise_cap_decades),
+         "the gait rule's raise stays at least this far below the moving mode's mean"),
+    real("split_min", "", 1e5, above(0, 1e30), S::kDetector, MS_FOOT(detector.split_min_threshold),
+         "lowest split threshold"),
+    real("split_min_fraction", "", 0.2, in(0, 0.5), S::kDetector, MS_FOOT(detector.split_min_fraction),
+         "the least share of the histogram's weight in either mode for a split"),
+    real("split_min_separation", "decades", 1.5, in(0, 8), S::kDetector,
+         MS_FOOT(detector.split_min_separation_decades),
+         "the least distance between the two modes' means for a split"),
     seconds("fast_window_s", 0.03, in(0, 1), S::kDetector, C::kFastWindow, MS_FOOT(detector.fast_window),
             "the adaptive detector's fast-gait window (0: none)"),
     flag("centered", true, S::kDetector, MS_FOOT(detector_centered), "0: trailing detector window, 1: centred"),

@@ -246,6 +246,11 @@ bool load_recording(const std::string& path, Recording& rec, std::string& error)
   }
   rec.rows = t.rows;
   rec.lines = t.lines;
+  if (const int mc = t.col("gt_motion"); mc >= 0) {
+    rec.has_truth_motion = true;
+    rec.gt_motion.resize(t.rows);
+    for (size_t r = 0; r < t.rows; ++r) rec.gt_motion[r] = t.at(r, mc);
+  }
   rec.time_us.resize(t.rows);
   for (size_t r = 0; r < t.rows; ++r) {
     const double ts = t.at(r, tc);

@@ -85,6 +85,10 @@ struct Recording {
   size_t rows = 0, nan_imu_rows = 0, repeated_rows = 0, zero_dt_rows = 0, negative_dt_rows = 0;
   bool has_sidecar = false;
   nlohmann::json sidecar;
+  // The simulator's truth of the motion in progress (`gt_motion`, a code per
+  // row, as read: nan where unknown), where the file has the column.
+  bool has_truth_motion = false;
+  std::vector<double> gt_motion;
 };
 
 // Loads a recording (single foot: standard columns, stored as foot 1, the

@@ -187,7 +187,7 @@ TEST(Settings, EveryOtherSettingIsAConfigurationMember) {
 TEST(Settings, DefaultsAreTheConfigurationsDefaults) {
   const PipelineConfig<double> cfg = default_pipeline_config(kRateHz, kLatitudeRad);
   const PipelineConfig<double> initialised;
-  const std::set<std::string> set_by_defaults = {"adaptive", "fast_window_s", "gyro_clip_max_run_s"};
+  const std::set<std::string> set_by_defaults = {"adaptive", "adapt_split", "fast_window_s", "gyro_clip_max_run_s"};
   for (int i = 0; i < setting_count(); ++i) {
     const Setting& s = setting_at(i);
     EXPECT_TRUE(setting_value_ok(s, s.default_value)) << s.name;

@@ -162,6 +162,93 @@ TEST(ZeroVelocityDetector, AdaptiveThresholdFollowsAFastGaitAndComesBack) {
 }
 
 
+// The motion-following split (DetectorConfig::split) at 200 Hz, 15 ms window.
+DetectorConfig<double> split_config(bool split) {
+  DetectorConfig<double> c;
+  c.gravity_mps2 = 9.81;
+  c.window = 3;
+  c.adaptive = true;
+  c.split = split;
+  return c;
+}
+// A slow motion (a leg lift, a crawl): per 2 s stride, a 0.6 s stance that
+// turns at 0.02 rad/s (statistic ~1e4), then a 1.4 s swing that never turns
+// faster than 0.45 rad/s (statistic 3e5-7e6: below the base 1e7
+// throughout). Counts the still samples of the last 3 strides' swings.
+struct SlowResult {
+  int still_in_swing = 0, still_in_stance = 0;
+  double last_threshold = 0;
+};
+SlowResult run_slow_motion(ZeroVelocityDetector<double>& det, int strides, int64_t& t_us) {
+  SlowResult r;
+  for (int s = 0; s < strides; ++s) {
+    for (int k = 0; k < 400; ++k, t_us += 5000) {
+      ImuSample<double> m;
+      m.time_us = t_us;
+      const bool stance = k < 120;
+      const double rate = stance ? 0.02 : 0.1 + 0.35 * std::sin(M_PI * (k - 120) / 280.0);
+      m.gyro_b_radps = Eigen::Vector3d(0.2 * rate, rate, 0.1 * rate);
+      m.accel_b_mps2 = Eigen::Vector3d(0, 0, 9.81) + (stance ? Eigen::Vector3d::Zero() : Eigen::Vector3d(0.4, 0, 0.2));
+      const bool still = det.push(m);
+      // The centred window's edges belong to neither phase.
+      if (s >= strides - 3 && still && k >= 125 && k < 395) ++r.still_in_swing;
+      if (s >= strides - 3 && still && k >= 5 && k < 115) ++r.still_in_stance;
+    }
+  }
+  r.last_threshold = det.threshold();
+  return r;
+}
+
+TEST(ZeroVelocityDetector, SplitLowersTheThresholdUnderASlowSwing) {
+  ZeroVelocityDetector<double> gait_only(split_config(false)), split(split_config(true));
+  int64_t t0 = 0, t1 = 0;
+  const SlowResult g = run_slow_motion(gait_only, 8, t0);
+  const SlowResult s = run_slow_motion(split, 8, t1);
+  // Without the split the whole slow swing is "still" (3 x 270 samples).
+  EXPECT_GT(g.still_in_swing, 700);
+  EXPECT_EQ(g.last_threshold, 1e7);
+  // With it the threshold sits under the swing and the stances stay.
+  EXPECT_LT(s.last_threshold, 1e6);
+  EXPECT_GE(s.last_threshold, split_config(true).split_min_threshold);
+  EXPECT_LT(s.still_in_swing, 60);
+  EXPECT_EQ(s.still_in_stance, 3 * 110);
+}
+
+TEST(ZeroVelocityDetector, SplitLeavesWalkingAndTheFastGaitsRaise) {
+  // Level walking (run_gait's planted stance, 8 rad/s swings): the moving
+  // mode is high, the split is capped at the base threshold.
+  ZeroVelocityDetector<double> det(split_config(true));
+  int64_t t = 0;
+  const GaitResult calm = run_gait(det, 6, 0.06, t);
+  EXPECT_EQ(calm.last_threshold, 1e7);
+  // A fast gait's raise stands: its cap is 0.75 decades under the swing.
+  ZeroVelocityDetector<double> plain(split_config(false));
+  ZeroVelocityDetector<double> split(split_config(true));
+  int64_t tp = 0, ts = 0;
+  const GaitResult fp = run_gait(plain, 8, 2.0, tp);
+  const GaitResult fs = run_gait(split, 8, 2.0, ts);
+  EXPECT_GT(fs.last_threshold, 3e7);
+  EXPECT_EQ(fs.last_threshold, fp.last_threshold);
+  EXPECT_EQ(fs.still_samples_late, fp.still_samples_late);
+}
+
+TEST(ZeroVelocityDetector, SplitSaysNothingAboutAStandingFoot) {
+  // Standing: one mode (sensor noise), so the base threshold, whatever the
+  // noise's spread.
+  ZeroVelocityDetector<double> det(split_config(true));
+  ImuSample<double> m;
+  uint32_t lcg = 12345;
+  for (int k = 0; k < 200 * 20; ++k) {
+    m.time_us = 5000 * int64_t(k);
+    lcg = lcg * 1664525u + 1013904223u;
+    const double n = double(lcg >> 8) / double(1 << 24) - 0.5;  // uniform +/-0.5
+    m.gyro_b_radps = Eigen::Vector3d(0.004 * n, -0.003 * n, 0.002);
+    m.accel_b_mps2 = Eigen::Vector3d(0.01 * n, 0, 9.81);
+    EXPECT_TRUE(det.push(m) || k < 3) << k;
+  }
+  EXPECT_EQ(det.threshold(), 1e7);
+}
+
 // The fast-gait window (DetectorConfig::fast_window). A rolling foot's rate
 // wobbles within its short stance (here at 33 Hz, +/-70 %): over the 15 ms
 // window the statistic crosses the raised threshold within the stance, and the

@@ -30,6 +30,23 @@ TEST(DeterministicMath, SeriesMatchLibmInTheirRange) {
   EXPECT_NEAR(atan2_det(-1.0, 0.0), -M_PI / 2, 1e-15);
 }
 
+TEST(DeterministicMath, Log2AndExp2MatchLibm) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> decades(-30, 30);
+  for (int i = 0; i < 100000; ++i) {
+    const double x = std::pow(10.0, decades(rng));
+    ASSERT_NEAR(log2_det(x), std::log2(x), 1e-10) << x;
+    ASSERT_NEAR(log2_det(float(x)), std::log2(double(float(x))), 2e-5) << x;
+    const double y = decades(rng);
+    ASSERT_NEAR(exp2_det(y) / std::exp2(y), 1.0, 1e-13) << y;
+    ASSERT_NEAR(double(exp2_det(float(y))) / std::exp2(double(float(y))), 1.0, 2e-6) << y;
+  }
+  EXPECT_EQ(log2_det(1.0), 0.0);
+  EXPECT_EQ(log2_det(0.5f), -1.0f);
+  EXPECT_EQ(exp2_det(3.0), 8.0);
+  EXPECT_EQ(exp2_det(-2.0f), 0.25f);
+}
+
 TEST(DeterministicMath, RotationVectorRoundTripsAndYawQuatTurns) {
   std::mt19937_64 rng(4);
   std::normal_distribution<double> nd;

@@ -1,5 +1,8 @@
 // Simulator self-consistency: noise-free sensors integrated by the navigation
 // reproduce the truth, and the truth itself is physically sane.
+#include <algorithm>
+#include <array>
+#include <cstdint>
 #include <cstdlib>
 #include <fstream>
 #include <string>
@@ -12,6 +15,7 @@
 #include "tools/eval/evaluation.h"
 #include "common/nav/earth.h"
 #include "common/nav/strapdown.h"
+#include "tools/sim/gait.h"
 
 namespace magstride {
 namespace {
@@ -147,6 +151,137 @@ TEST(Simulator, StanceRollIntegratesBackToTheTruth) {
                   worst_att);
     }
   }
+}
+
+// The firefighter motions (docs/simulator.md, "Motions") are analytic and
+// C2 too: on fireground's noise-free readings, pure strapdown (no ZUPT)
+// restarted from the truth every 3 s follows the truth through every
+// motion. The restart's velocity is the truth positions' five-point
+// derivative (their 1 um rounding: ~1 mm over a window). Also what the
+// motions must look like to a detector: the crawling boot inverted, the
+// kneeling boot on its toe, no rung stance level, a run's flight phase.
+TEST(Simulator, FiregroundMotionsIntegrateBackToTheTruth) {
+  const std::string path = simulate("fireground", 2718, "--ideal --anomaly-uT 0 0");
+  rec::Recording r;
+  rec::CsvTable table;
+  std::string err;
+  ASSERT_TRUE(rec::load_recording(path, r, err)) << err;
+  ASSERT_TRUE(rec::read_csv(path, table, err)) << err;
+  const int motion_col = table.col("gt_motion");
+  ASSERT_GE(motion_col, 0);
+  ASSERT_EQ(r.sidecar["motion_codes"]["5"].get<std::string>(), "crawl");
+  std::vector<int> code(r.rows);
+  for (size_t k = 0; k < r.rows; ++k) code[k] = int(table.at(k, motion_col));
+  const double g = r.sidecar["gravity_mps2"].get<double>();
+  const double lat = r.sidecar["latitude_deg"].get<double>() * M_PI / 180.0;
+  const double dt = double(r.time_us[1] - r.time_us[0]) * 1e-6;
+  const size_t window = size_t(3.0 / dt);
+  std::array<double, sim::kMotionCodeCount> worst{};
+  std::array<size_t, sim::kMotionCodeCount> rows{};
+  for (int f = 0; f < 2; ++f) {
+    const auto& fd = r.feet[f];
+    StrapdownConfig<double> sc;
+    sc.gravity_mps2 = g;
+    sc.earth_rate_n_radps = EarthModel::earth_rate_n_radps(lat);
+    Strapdown<double> sd(sc);
+    for (size_t k0 = 2; k0 + window + 2 < r.rows; k0 += window) {
+      NavState<double> st;
+      st.pos_n_m = fd.gt_pos_m[k0];
+      st.vel_n_mps = (fd.gt_pos_m[k0 - 2] - 8.0 * fd.gt_pos_m[k0 - 1] + 8.0 * fd.gt_pos_m[k0 + 1] -
+                      fd.gt_pos_m[k0 + 2]) / (12.0 * dt);
+      st.q_nav_from_body = fd.gt_q_world_from_body[k0];
+      for (size_t k = k0 + 1; k <= k0 + window; ++k) {
+        ImuSample<double> a, b;
+        a.accel_b_mps2 = fd.accel_mps2[k - 1];
+        a.gyro_b_radps = fd.gyro_radps[k - 1];
+        b.accel_b_mps2 = fd.accel_mps2[k];
+        b.gyro_b_radps = fd.gyro_radps[k];
+        sd.propagate(st, a, b, double(r.time_us[k] - r.time_us[k - 1]) * 1e-6);
+        const size_t c = size_t(code[k]);
+        ASSERT_LT(c, worst.size());
+        worst[c] = std::max(worst[c], (st.pos_n_m - fd.gt_pos_m[k]).norm());
+        ++rows[c];
+      }
+    }
+  }
+  for (int c = 0; c < sim::kMotionCodeCount; ++c) {
+    EXPECT_GT(rows[size_t(c)], 0u) << sim::motion_name(c) << " missing from fireground";
+    std::printf("%-12s worst position %.4f m (3 s windows of pure strapdown)\n", sim::motion_name(c), worst[size_t(c)]);
+    EXPECT_LT(worst[size_t(c)], 0.03) << sim::motion_name(c);
+  }
+
+  // At rest (gt_stance): the body z axis's height in the world, per motion;
+  // on the ladder, off its floors (fireground's upper floor 2.52 m up, the
+  // ladder's top 3 m above it).
+  std::array<std::vector<double>, sim::kMotionCodeCount> up_z;
+  size_t run_rows = 0, run_flight = 0;
+  const double z_rest = r.feet[0].gt_pos_m.front().z() + 2.52;
+  for (size_t k = 0; k < r.rows; ++k) {
+    for (int f = 0; f < 2; ++f) {
+      const double z = r.feet[f].gt_pos_m[k].z();
+      const bool on_rung = z > z_rest + 0.1 && z < z_rest + 2.9;
+      if (r.feet[f].gt_stance[k] && (code[k] != sim::kMotionLadderUp || on_rung))
+        up_z[size_t(code[k])].push_back((r.feet[f].gt_q_world_from_body[k] * Eigen::Vector3d::UnitZ()).z());
+    }
+    if (code[k] == sim::kMotionRun) {
+      ++run_rows;
+      run_flight += !r.feet[0].gt_stance[k] && !r.feet[1].gt_stance[k] &&
+                    std::min(r.feet[0].gt_pos_m[k].z(), r.feet[1].gt_pos_m[k].z()) > z_rest + 0.01;
+    }
+  }
+  ASSERT_GT(up_z[sim::kMotionLadderUp].size(), 1000u);
+  // The crawl's toe drags through its "stances"; a run's stance rolls:
+  // neither foot holds exactly still for long.
+  size_t crawl_rest = 0, crawl_sliding = 0, run_longest_still = 0;
+  for (int f = 0; f < 2; ++f) {
+    size_t still_run = 0;
+    for (size_t k = 1; k < r.rows; ++k) {
+      const bool moved = (r.feet[f].gt_pos_m[k] - r.feet[f].gt_pos_m[k - 1]).norm() > 0.0 ||
+                         r.feet[f].gyro_radps[k].norm() > 1e-4;  // above the Earth's rate
+      const bool inverted = (r.feet[f].gt_q_world_from_body[k] * Eigen::Vector3d::UnitZ()).z() < 0.0;
+      if (code[k] == sim::kMotionCrawl && r.feet[f].gt_stance[k] && inverted) {
+        ++crawl_rest;
+        crawl_sliding += moved;
+      }
+      still_run = code[k] == sim::kMotionRun && !moved ? still_run + 1 : 0;
+      run_longest_still = std::max(run_longest_still, still_run);
+    }
+  }
+  EXPECT_GT(double(crawl_sliding) / double(crawl_rest), 0.9);
+  EXPECT_LT(double(run_longest_still) * dt, 0.05);
+  auto share = [](const std::vector<double>& v, double lo, double hi) {
+    return double(std::count_if(v.begin(), v.end(), [&](double z) { return z >= lo && z <= hi; })) / double(v.size());
+  };
+  EXPECT_GT(share(up_z[sim::kMotionCrawl], -1.0, -0.2), 0.8);  // inverted (or on its side a little)
+  EXPECT_GT(share(up_z[sim::kMotionKneel], 0.0, 0.5), 0.3);    // one boot on its toe, the other flat
+  EXPECT_LT(share(up_z[sim::kMotionLadderUp], 0.99999, 1.0), 0.05);  // no rung stance level
+  EXPECT_GT(double(run_flight) / double(run_rows), 0.05);       // both feet off the ground
+  std::printf("at rest, body z up: crawl in [-1, -0.2] %.2f, kneel in [0, 0.5] %.2f, ladder up level %.3f; "
+              "run: both feet up %.2f; inverted crawl rests sliding %.2f; longest still in a run %.3f s\n",
+              share(up_z[sim::kMotionCrawl], -1.0, -0.2), share(up_z[sim::kMotionKneel], 0.0, 0.5),
+              share(up_z[sim::kMotionLadderUp], 0.99999, 1.0), double(run_flight) / double(run_rows),
+              double(crawl_sliding) / double(crawl_rest), double(run_longest_still) * dt);
+}
+
+// The firefighter motions added a column (gt_motion, last) and nothing else:
+// straight59 seed 7's other columns are byte for byte those of the
+// simulator before them (FNV-1a 64 of that file, 6823855 bytes). It pins
+// this toolchain's libm too; a deliberate change to the walk changes it.
+TEST(Simulator, Straight59IsAsBeforeTheMotions) {
+  std::ifstream in(simulate("straight59", 7, ""));
+  std::string line;
+  uint64_t h = 0xcbf29ce484222325ull;
+  size_t bytes = 0;
+  while (std::getline(in, line)) {
+    const auto comma = line.rfind(',');
+    ASSERT_NE(comma, std::string::npos);
+    line.resize(comma);
+    line += '\n';
+    for (unsigned char c : line) h = (h ^ c) * 0x100000001b3ull;
+    bytes += line.size();
+  }
+  EXPECT_EQ(bytes, 6823855u);
+  EXPECT_EQ(h, 0xf0f39bda344177deull);
 }
 
 TEST(Simulator, SameSeedSameOutputDifferentSeedDifferent) {

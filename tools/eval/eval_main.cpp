@@ -1,4 +1,5 @@
 // magstride-eval: runs the navigation on one recording and scores it.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -27,6 +28,21 @@ a time before the last or more than max_step_s after it; a time that
 continues from a dropped one restarts the foot across the gap. Each kind is
 warned on stderr with the first lines (FILE:LINE), counted in the table and
 in the JSON's bad_samples; the run goes on (exit 0) unless --strict.
+)";
+
+const char* kMotions = R"(
+Per motion (--json `motions`; simulated walks, from their gt_motion column):
+per motion name over its contiguous segments from the scored track's first
+aligned row: segments, rows, duration_s, distance_m (the truth's horizontal
+path), horizontal_error_growth_m (the sum over segments of the horizontal
+length of error(end) - error(start), error = estimate - truth, a segment's
+end the first row of what follows) and _pct (per metre of the motion's
+distance, null under 1 m), vertical_error_growth_m and _pct (|z| of the
+same), rise_m (the truth's net climb) and vertical_error_growth_per_rise_pct,
+vertical_error_change_m (signed), horizontal_rmse_m and
+vertical_rmse_m over its rows; `feet` the same per foot; motion_segments
+each segment in order. Null with motions_note without the column.
+docs/evaluation.md has the definitions.
 )";
 
 // What the command line asks for, before the recording is read.
@@ -188,7 +204,7 @@ void parse_args(int argc, char** argv, Args& a) {
   CLI::App app{kAbout, "magstride-eval"};
   app.footer("\nSettings (--set NAME=VALUE, or NAME = VALUE in a sensor's .nav; SI units;\n"
              "--list-settings for defaults and ranges):\n" +
-             eval::settings_help_text() + kBadSamples);
+             eval::settings_help_text() + kBadSamples + kMotions);
   app.get_formatter()->column_width(30);
   add_options(app, a);
   try {
@@ -224,6 +240,31 @@ void print_fit_truth(const nlohmann::json& m) {
   std::printf("\n");
 }
 
+// The per-motion figures (motion_figures.h), where the walk has them.
+void print_motions(const nlohmann::json& m) {
+  if (!m.contains("motions")) return;
+  if (!m["motions"].is_object()) {
+    const auto& note = m["motions_note"];
+    std::printf("motions        not scored: %s\n", note.is_string() ? note.get<std::string>().c_str() : "-");
+    return;
+  }
+  std::printf("\n%-14s %5s %8s %8s %10s %9s %10s %9s %9s %9s\n", "motion", "segs", "dur s", "dist m", "h_grow m",
+              "h_grow %", "v_grow m", "v_chg m", "h_rmse m", "v_rmse m");
+  std::vector<std::pair<int, std::string>> by_code;  // the simulator's order, not the names'
+  for (auto it = m["motions"].begin(); it != m["motions"].end(); ++it) by_code.emplace_back(it.value()["code"], it.key());
+  std::sort(by_code.begin(), by_code.end());
+  for (const auto& [code, name] : by_code) {
+    const auto& j = m["motions"][name];
+    std::printf("%-14s %5zu %8s %8s %10s %9s %10s %9s %9s %9s\n", name.c_str(), j["segments"].get<size_t>(),
+                fmt(j, "duration_s", "%.1f").c_str(), fmt(j, "distance_m", "%.2f").c_str(),
+                fmt(j, "horizontal_error_growth_m").c_str(), fmt(j, "horizontal_error_growth_pct").c_str(),
+                fmt(j, "vertical_error_growth_m").c_str(), fmt(j, "vertical_error_change_m").c_str(),
+                fmt(j, "horizontal_rmse_m").c_str(), fmt(j, "vertical_rmse_m").c_str());
+  }
+  if (m["motions_unlabelled_rows"].get<size_t>() > 0)
+    std::printf("(%zu scored rows without a motion code)\n", m["motions_unlabelled_rows"].get<size_t>());
+}
+
 // The table on stdout (without --json).
 void print_table(const rec::Recording& r, const eval::EvalResult& res, const Args& a) {
   const auto& m = res.metrics;
@@ -254,6 +295,7 @@ void print_table(const rec::Recording& r, const eval::EvalResult& res, const Arg
       std::printf(", %s %zu", it.key().c_str(), it.value().get<size_t>());
   std::printf("\n");
   print_fit_truth(m);
+  print_motions(m);
   if (!a.plot.empty()) std::printf("\nplot           %s\n", a.plot.c_str());
   if (!a.track.empty()) std::printf("track          %s\n", a.track.c_str());
 }

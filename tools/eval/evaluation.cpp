@@ -20,6 +20,7 @@
 #include "common/pipeline/settings.h"
 #include "tools/common/params_file.h"
 #include "tools/eval/fit_truth.h"
+#include "tools/eval/motion_figures.h"
 
 namespace magstride::eval {
 
@@ -1009,6 +1010,7 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
   json m = run_json(rec, opt, cfg, sensor_params_path, out);
   if (!score_tracks(rec, out, m, error)) return false;
   if (opt.mode != CorrectionMode::kClassical) put_fit_truth_scores(rec, out, cfg.relpose, m);
+  put_motion_figures(rec, out, read_truth_motion(rec), m);
   m["source_best_armse_m"] = nullptr;
   if (rec.has_sidecar && rec.sidecar.contains("source_results")) {
     const auto& sr = rec.sidecar["source_results"];

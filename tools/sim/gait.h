@@ -14,11 +14,16 @@
 //   the foot rotates about a point that slides from toe (early) to heel (late).
 // IMU position = X + R (r_imu - r_ref(tau)). Everything is C2 at the ends of a
 // motion, so the truth acceleration is continuous and exactly zero at rest.
+// The firefighter motions (crawl, ladder, kneel, turning on the spot) are
+// posed motions instead: from one FootRest (any posture) to another about a
+// fixed point of the foot, C2 as well (docs/simulator.md, "Motions"); a run
+// is the walking motion with a run's timing.
 #pragma once
 
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -30,16 +35,29 @@
 namespace magstride::sim {
 
 struct RoutePrimitive {
-  enum Kind { kLine, kArc, kStairs, kStand } kind = kLine;
-  double length_m = 0.0;      // along the centre line (0 for stand)
+  enum Kind { kLine, kArc, kStairs, kStand, kRun, kCrawl, kLadder, kKneel } kind = kLine;
+  double length_m = 0.0;      // along the centre line (0 for stand and kneel; a ladder's is set per walk)
   double curvature_1pm = 0.0; // arc: +left
   double speed_mps = 1.3;
   int stair_count = 0;
   double stair_rise_m = 0.0;  // signed: + up
   double stair_run_m = 0.0;
-  double stand_s = 0.0;
+  double stand_s = 0.0;       // stand, and kneel's hold
+  double run_speed_mps = 0.0; // run: 0 draws it per walk
+  int rung_count = 0;         // ladder: rungs climbed, the top (or bottom) floor the last
+  double rung_rise_m = 0.0;   // ladder: rung spacing, signed: + up
   int source_line = 0;
 };
+
+// The truth column gt_motion: the code of the route command in progress.
+// The order is a contract with tools/eval (motion_figures.h) and the
+// sidecar's motion_codes.
+enum MotionCode {
+  kMotionStand = 0, kMotionWalk, kMotionStairsUp, kMotionStairsDown, kMotionRun,
+  kMotionCrawl, kMotionLadderUp, kMotionLadderDown, kMotionKneel, kMotionCodeCount
+};
+const char* motion_name(int code);
+int motion_code(const RoutePrimitive& p);
 
 struct Scenario {
   std::string name;
@@ -97,7 +115,20 @@ struct GaitParams {
   double start_still_s = 0.0;       // added before the route's first command
 };
 
+// A foot at rest in any posture: on its sole, its toe, a rung or inverted.
+// The foot frame's point contact_foot_m sits at contact_world_m, the foot
+// turned by Rz(yaw) Ry(pitch) Rx(roll) (pitch + toe-down).
+struct FootRest {
+  Eigen::Vector3d contact_world_m = Eigen::Vector3d::Zero();
+  Eigen::Vector3d contact_foot_m = Eigen::Vector3d::Zero();
+  double yaw_rad = 0.0, pitch_rad = 0.0, roll_rad = 0.0;
+};
+
 struct FootMotion {
+  // kStep: the walking foot motion below (walk, stairs, run). kPose: from
+  // one FootRest to another about a fixed point of the foot (crawl, kneel,
+  // ladder, turning on the spot), C2 at both ends.
+  enum Kind { kStep, kPose } kind = kStep;
   double t_start_s, duration_s;
   Eigen::Vector3d heel_from_m, heel_to_m;
   double yaw_from_rad, yaw_to_rad;
@@ -111,6 +142,19 @@ struct FootMotion {
   // landing and heel rise, as real feet do not (docs/simulator.md).
   double roll_entry_rate_radps = 0.0;
   double landing_exit_rate_radps = 0.0;  // the next motion's roll_entry_rate
+  double heel_rise_s = 0.0;              // GaitParams::heel_rise_s; shorter in a run's short stance
+  double heel_strike_scale = 1.0;        // the heel-strike ring's amplitude factor (runs: harder)
+  bool after_run = false;                // the rest before it may be shorter than a walk's heel rise
+  // kPose: the rests it goes between (one contact point, to_rest's), a
+  // mid-motion offset of the contact (clearance, away from a rung) and of
+  // pitch and roll, and the slide of the rest before it: the foot drags
+  // from (from_rest - pre_drag) to from_rest while "at rest" (crawling).
+  FootRest from_rest, to_rest;
+  bool ends_flat = false;  // to_rest on the sole, level: heel_to_m and yaw_to_rad describe it
+  Eigen::Vector3d bump_m = Eigen::Vector3d::Zero();
+  double pitch_bump_rad = 0.0, roll_bump_rad = 0.0;
+  Eigen::Vector3d pre_drag_m = Eigen::Vector3d::Zero();
+  double pre_drag_pitch_rad = 0.0;
 };
 
 struct FootPose {
@@ -122,13 +166,38 @@ struct FootPose {
   // and the motion excluded.
   bool still = true;
   double heel_strike_time_s = -1.0;  // of the motion in progress or just ended
+  double heel_strike_scale = 1.0;    // its ring's amplitude factor
+};
+
+// The firefighter motions' parameters, drawn once per walk from their own
+// stream (GaitPlan's motion_rng), all of them whatever the route holds, so
+// a walk's draws do not depend on which commands it has.
+struct MotionDraws {
+  double run_speed_mps = 3.1;     // when `run` names none
+  double run_cadence_hz = 2.8;    // steps per second
+  double run_rest_s = 0.16;       // foot-flat to toe-off; the ground contact adds the landing's ~0.07 s
+  double run_strike_scale = 2.5;  // the heel-strike ring, x the walking one
+  bool run_forefoot = false;      // lands toe-first
+  double crawl_speed_mps = 0.45;
+  double crawl_knee_step_m = 0.30;
+  std::array<double, 2> crawl_tilt_rad{0.7, 0.7};  // the inverted foot's angle to the floor
+  std::array<double, 2> crawl_roll_rad{0.0, 0.0};  // onto its side
+  double ladder_incline_rad = 1.4;  // from the horizontal
+  double ladder_period_s = 1.0;     // per rung
+  double ladder_ball_fraction = 0.65;  // where along the foot the rung bears
+  double ladder_pitch_rad = -0.15;  // the walk's mean stance pitch on a rung (toe up)
+  double kneel_pitch_rad = 1.3;     // the kneeling boot on its toe
+  int kneel_foot = 0;
+  static MotionDraws draw(Rng& rng);
 };
 
 class GaitPlan {
  public:
   // Builds footprints and timings for both feet (0 left, 1 right).
+  // The firefighter motions (run, crawl, ladder, kneel) draw from
+  // motion_rng only, so that walks without them are as they were.
   GaitPlan(const Scenario& scenario, const GaitParams& params, double initial_heading_rad,
-           Rng rng);
+           Rng rng, Rng motion_rng = Rng(0x6d6f74696f6eull));
 
   double duration_s() const { return duration_s_; }
   double route_length_m() const { return route_length_m_; }
@@ -143,6 +212,11 @@ class GaitPlan {
   // Index of the motion in progress at t (or -1); cursors make sequential
   // queries O(1).
   int motion_index(int foot, double t_s) const;
+  // The MotionCode of the route command in progress at t (the truth's
+  // gt_motion): from when its first step starts (a stand or a kneel: once
+  // the feet are together) to when the next command's does.
+  int motion_code(double t_s) const;
+  const MotionDraws& draws() const { return draws_; }
 
   const GaitParams& params() const { return params_; }
 
@@ -153,6 +227,12 @@ class GaitPlan {
                         const Eigen::Matrix3d& R_foot_from_body) const;
   FootPose pose_in_motion(const FootMotion& m, double t_s, const Eigen::Vector3d& r_point_foot,
                           const Eigen::Matrix3d& R_foot_from_body) const;
+  FootPose pose_in_pose_motion(const FootMotion& m, double t_s, const Eigen::Vector3d& r_point_foot,
+                               const Eigen::Matrix3d& R_foot_from_body) const;
+  // A posed rest: after a kPose motion that does not end flat, or dragging
+  // before one.
+  FootPose pose_at_posed_rest(const FootMotion* last, const FootMotion* next, double rest_start_s, double t_s,
+                              const Eigen::Vector3d& r_point_foot, const Eigen::Matrix3d& R_foot_from_body) const;
 
   GaitParams params_;
   std::array<std::vector<FootMotion>, 2> motions_;
@@ -160,6 +240,8 @@ class GaitPlan {
   std::array<double, 2> initial_yaw_{};
   double duration_s_ = 0.0;
   double route_length_m_ = 0.0;
+  MotionDraws draws_;
+  std::vector<std::pair<double, int>> motion_spans_;  // (start time, MotionCode), in time order
   mutable std::array<size_t, 2> cursor_{0, 0};
 };
 

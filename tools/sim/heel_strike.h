@@ -21,8 +21,9 @@ class HeelStrikeTransient {
   // Vertical acceleration (world z, m/s^2) of foot `foot` at t_s, given the
   // heel strike of its motion in progress or just ended (FootPose's
   // heel_strike_time_s, negative: none yet). A new landing draws its
-  // amplitude from `rng`; call once per foot and sample, in time order.
-  double vertical_accel_mps2(int foot, double heel_strike_time_s, double t_s, Rng& rng);
+  // amplitude from `rng`, times `scale` (a run's landings are harder); call
+  // once per foot and sample, in time order.
+  double vertical_accel_mps2(int foot, double heel_strike_time_s, double t_s, Rng& rng, double scale = 1.0);
 
  private:
   double peak_accel_mps2_;

@@ -196,6 +196,9 @@ ColumnLayout csv_columns() {
   }
   for (const char* axis : {"gt_magnet_x_uT", "gt_magnet_y_uT", "gt_magnet_z_uT"}) c.add(axis, 4);
   c.add("r_mag_t_s", 6);  // the magnetometer sample's own instant (data-ready capture)
+  // Last, so that the columns before it are where they were: the route
+  // command in progress (MotionCode; the sidecar's motion_codes names them).
+  c.add("gt_motion", 0);
   return c;
 }
 
@@ -217,7 +220,7 @@ class Simulation {
   MagnetometerSample sample_magnetometer(double t_s);
   // The IMU's six readings for one foot, into row[0..5].
   void sample_imu(int foot, const FootPose& pose, double t_s, double* row);
-  void write_truth(const FootPose (&pose)[2], const MagnetometerSample& mag, double* row) const;
+  void write_truth(const FootPose (&pose)[2], const MagnetometerSample& mag, double t_s, double* row) const;
   nlohmann::json imu_json() const;
   nlohmann::json magnetics_json() const;
 
@@ -270,7 +273,9 @@ Simulation::Simulation(const Options& o, const Scenario& scenario, const ImuSpec
   foot_length_nominal_m_ = gait_.foot_length_m;
   Rng boot_rng = rng_.master.fork(9);
   gait_.foot_length_m = std::clamp(foot_length_nominal_m_ + boot_rng.normal(0.015), 0.22, 0.30);
-  plan_ = std::make_unique<GaitPlan>(scenario, gait_, heading_deg_ * M_PI / 180.0, rng_.gait);
+  // The firefighter motions' draws (run, crawl, ladder, kneel) have their own fork, after every
+  // other: walks without them are as they were.
+  plan_ = std::make_unique<GaitPlan>(scenario, gait_, heading_deg_ * M_PI / 180.0, rng_.gait, rng_.master.fork(10));
 
   for (auto& m : mount_) m = o.ideal ? Eigen::Matrix3d::Identity() : small_rotation(rng_.mount, 2.0 * M_PI / 180.0);
   magnet_.build();
@@ -306,7 +311,8 @@ MagnetometerSample Simulation::sample_magnetometer(double t_s) {
 void Simulation::sample_imu(int foot, const FootPose& pose, double t_s, double* row) {
   Eigen::Vector3d a_world = pose.accel_mps2;
   if (!options_.ideal)
-    a_world.z() += heel_strike_.vertical_accel_mps2(foot, pose.heel_strike_time_s, t_s, rng_.heel_strike);
+    a_world.z() +=
+        heel_strike_.vertical_accel_mps2(foot, pose.heel_strike_time_s, t_s, rng_.heel_strike, pose.heel_strike_scale);
   const Eigen::Matrix3d Rt = pose.R_world_from_body.transpose();
   const Eigen::Vector3d f_b = Rt * (a_world + Eigen::Vector3d(0, 0, gravity_mps2_));
   const Eigen::Vector3d w_b = pose.omega_b_radps + Rt * earth_rate_n_radps_;
@@ -316,7 +322,8 @@ void Simulation::sample_imu(int foot, const FootPose& pose, double t_s, double* 
   for (int i = 0; i < 3; ++i) row[3 + i] = wm(i);
 }
 
-void Simulation::write_truth(const FootPose (&pose)[2], const MagnetometerSample& mag, double* row) const {
+void Simulation::write_truth(const FootPose (&pose)[2], const MagnetometerSample& mag, double t_s,
+                             double* row) const {
   size_t c = 0;
   for (const FootPose& p : pose) {
     const Eigen::Quaterniond q(p.R_world_from_body);
@@ -330,6 +337,7 @@ void Simulation::write_truth(const FootPose (&pose)[2], const MagnetometerSample
   const bool has_mag = !std::isnan(mag.reading_uT(0));
   for (int i = 0; i < 3; ++i) row[c++] = has_mag ? last_magnet_field_uT_(i) : NAN;
   row[c++] = has_mag ? mag.t_s : NAN;
+  row[c++] = plan_->motion_code(t_s);
 }
 
 bool Simulation::write_csv(const std::string& path, std::string& error) {
@@ -352,7 +360,7 @@ bool Simulation::write_csv(const std::string& path, std::string& error) {
       sample_imu(f, pose[f], t, &row[1 + 6 * f]);
     }
     for (int i = 0; i < 3; ++i) row[13 + i] = mag.reading_uT(i);
-    write_truth(pose, mag, &row[16]);
+    write_truth(pose, mag, t, &row[16]);
     out.row(row.data());
     if (!options_.quiet && k % progress_step == 0)
       std::fprintf(stderr, "magstride-sim: %3d%% (%.0f of %.0f s)\r", int(100 * k / n_samples_), t, duration_s);
@@ -414,6 +422,17 @@ nlohmann::json Simulation::sidecar(const std::string& scenario_name) const {
                 {"heel_rise_pitch_rad", gait_.heel_rise_pitch_rad},
                 {"heel_rise_s", gait_.heel_rise_s},
                 {"heel_rise_exit_factor", gait_.heel_rise_exit_factor}};
+  js["motion_codes"] = nlohmann::json::object();
+  for (int c = 0; c < kMotionCodeCount; ++c) js["motion_codes"][std::to_string(c)] = motion_name(c);
+  const MotionDraws& d = plan_->draws();
+  js["motion_draws"] = {{"run_speed_mps", d.run_speed_mps}, {"run_cadence_hz", d.run_cadence_hz},
+                        {"run_rest_s", d.run_rest_s}, {"run_strike_scale", d.run_strike_scale},
+                        {"run_forefoot", d.run_forefoot}, {"crawl_speed_mps", d.crawl_speed_mps},
+                        {"crawl_knee_step_m", d.crawl_knee_step_m}, {"crawl_tilt_rad", d.crawl_tilt_rad},
+                        {"crawl_roll_rad", d.crawl_roll_rad}, {"ladder_incline_rad", d.ladder_incline_rad},
+                        {"ladder_period_s", d.ladder_period_s}, {"ladder_ball_fraction", d.ladder_ball_fraction},
+                        {"ladder_pitch_rad", d.ladder_pitch_rad}, {"kneel_pitch_rad", d.kneel_pitch_rad},
+                        {"kneel_foot", d.kneel_foot == 0 ? "left" : "right"}};
   const Eigen::Vector3d p0 = 0.5 * (plan_->rest_heel(0) + plan_->rest_heel(1));
   Eigen::Vector3d p1 = p0;
   const auto& ml = plan_->motions(0);
