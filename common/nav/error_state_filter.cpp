@@ -193,6 +193,34 @@ T ErrorStateFilter<T>::update_velocity(NavState<T>& state, const Vec3<T>& expect
 }
 
 template <typename T>
+T ErrorStateFilter<T>::update_height(NavState<T>& state, T height_m, T sigma_m) {
+  // H selects one state: H P H' is a diagonal entry, P H' a column, and with
+  // the optimal gain K = P h' / s the Joseph form is P - P h' h P / s. Done
+  // in plain loops: through apply_gain's templates this rare update made the
+  // per-sample ZUPT path cost 2,600 instructions more on the M7 (tools/budgets).
+  constexpr int kZ = kPos + 2;
+  const T s = P_(kZ, kZ) + sigma_m * sigma_m;
+  const T y = height_m - state.pos_n_m.z();
+  const T s_inv = T(1) / s;
+  const ErrVec PHt = P_.col(kZ);
+  if (clone_.active) {
+    const Eigen::Matrix<T, 6, 1> CHt = clone_.Pcx.col(kZ);
+    for (int i = 0; i < 6; ++i) {
+      clone_.shift(i) += CHt(i) * s_inv * y;
+      for (int j = i; j < 6; ++j) clone_.Pcc(j, i) = clone_.Pcc(i, j) -= CHt(i) * s_inv * CHt(j);
+      for (int j = 0; j < kN; ++j) clone_.Pcx(i, j) -= CHt(i) * s_inv * PHt(j);
+    }
+  }
+  // The upper triangle, mirrored: symmetric to the bit.
+  for (int i = 0; i < kN; ++i)
+    for (int j = i; j < kN; ++j) P_(j, i) = P_(i, j) -= PHt(i) * s_inv * PHt(j);
+  ErrVec dx;
+  for (int i = 0; i < kN; ++i) dx(i) = PHt(i) * s_inv * y;
+  inject(state, dx);
+  return y * y * s_inv;
+}
+
+template <typename T>
 T ErrorStateFilter<T>::update_zero_rate(NavState<T>& state, const Vec3<T>& body_rate_radps) {
   // body_rate = w_meas - bg_est - earth; true rate 0 = body_rate - dbg.
   return update_block(state, kGyroBias, body_rate_radps, noise_.zaru_sigma_radps);

@@ -79,6 +79,11 @@ class ErrorStateFilter {
   // still) are second order against the velocity error itself.
   T update_velocity(NavState<T>& state, const Vec3<T>& expected_vel_n_mps);
 
+  // A measurement of the height alone (the floor-level prior): the error
+  // state's vertical position row, noise sigma_m. Returns the normalised
+  // squared innovation.
+  T update_height(NavState<T>& state, T height_m, T sigma_m);
+
   // Zero-angular-rate update: the still foot's true body rate is zero, so the
   // corrected gyro reading observes the gyro bias.
   T update_zero_rate(NavState<T>& state, const Vec3<T>& body_rate_radps);

@@ -61,6 +61,7 @@ void FootNavigator<T>::align(const ImuSample<T>& sample) {
   if (gyro_bias_from_alignment_) state_.gyro_bias_b_radps = strapdown_.body_rate(state_, w_mean);
   filter_.reset();
   strapdown_.reset_history();
+  floor_known_ = false;
   prev_ = sample;
   aligned_ = true;
 }
@@ -180,6 +181,7 @@ void FootNavigator<T>::restart_after_gap(const ImuSample<T>& sample, FootOutput<
   state_.q_nav_from_body = (turn * heading * level).normalized();
   using F = ErrorStateFilter<T>;
   filter_.drop_clone();  // the pose it cloned is not the one the restart continues
+  floor_known_ = false;  // it may stand anywhere now
   auto& P = filter_.covariance();
   const T sp = config_.restart_pos_sigma_m, sv = config_.restart_vel_sigma_mps, sy = config_.restart_yaw_sigma_rad;
   for (int i = 0; i < 3; ++i) {
@@ -211,6 +213,17 @@ void FootNavigator<T>::update_in_stance(const ImuSample<T>& sample) {
 }
 
 template <typename T>
+void FootNavigator<T>::stand_on_floor() {
+  const T z = state_.pos_n_m.z();
+  if (floor_known_ && std::fabs(z - floor_z_m_) <= config_.floor_step_m) {
+    filter_.update_height(state_, floor_z_m_, config_.floor_sigma_m);
+    return;
+  }
+  floor_known_ = true;
+  floor_z_m_ = z;
+}
+
+template <typename T>
 FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) {
   FootOutput<T> out;
   out.time_us = sample.time_us;
@@ -237,6 +250,7 @@ FootOutput<T> FootNavigator<T>::process(const ImuSample<T>& sample, bool still) 
   const Vec3<T> f_n = strapdown_.propagate(state_, prev_, sample, dt_s);
   filter_.predict(f_n, state_.q_nav_from_body, dt_s);
   if (out.in_stance) update_in_stance(sample);
+  if (out.event == StanceEvent::kStanceStart && config_.floor_step_m > T(0)) stand_on_floor();
   if (!out.in_stance) stance_flat_ = false;
   prev_ = sample;
   out.state = state_;

@@ -71,6 +71,14 @@ struct FootNavConfig {
   // the plain ZUPT: a recording whose boot geometry is not known keeps it.
   Vec3<T> forefoot_lever_b_m = Vec3<T>::Zero();
   T rocker_flat_rate_radps = T(0.1);
+  // Floor-level prior (0 = off). Firefighters' floors are level: a stance
+  // that starts within floor_step_m of the floor this foot last stood on is
+  // on that floor, and its height is measured as the floor's (noise
+  // floor_sigma_m), which also corrects the vertical velocity, tilt and
+  // accelerometer bias through their correlations. A stance further away
+  // (a stair, a rung, a box) starts a new floor at its own height.
+  T floor_step_m = T(0.08);
+  T floor_sigma_m = T(0.01);
   // The restart after a gap (an outage or a time rebase) adds to the frozen
   // state's covariance: half a stride of position, walking speed, a few
   // degrees of heading; and a few degrees of tilt, since the levelling used
@@ -164,6 +172,8 @@ class FootNavigator {
   void restart_after_gap(const ImuSample<T>& sample, FootOutput<T>& out);
   // A stance sample's velocity (plain or rocker) and rate updates.
   void update_in_stance(const ImuSample<T>& sample);
+  // At a stance's start: the floor-level prior, or a new floor.
+  void stand_on_floor();
   FootOutput<T> step_impl(const ImuSample<T>& sample, int still_override);
 
   FootNavConfig<T> config_;
@@ -185,6 +195,8 @@ class FootNavigator {
   bool gyro_bias_from_alignment_ = false;
   bool gap_pending_ = false;
   bool stance_flat_ = false;  // this stance has reached foot-flat (rocker ZUPT)
+  bool floor_known_ = false;  // the floor this foot last stood on (floor_step_m)
+  T floor_z_m_ = T(0);
   int64_t gap_after_us_ = 0;
   Vec3<T> gap_shift_m_ = Vec3<T>::Zero();
   T gap_dyaw_rad_ = T(0);

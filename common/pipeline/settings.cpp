@@ -236,6 +236,11 @@ constexpr Setting kSettings[] = {
          "the same, body z (zero lever: the plain ZUPT)"),
     real("rocker_flat_rate", "rad/s", 0.1, in(0, 100), S::kRocker, MS_FOOT(rocker_flat_rate_radps),
          "the stance's foot-flat rate from which the lever applies"),
+    real("floor_step", "m", 0.08, in(0, 1), S::kFilter, MS_FOOT(floor_step_m),
+         "a stance this close in height to the foot's last floor is on it: its height is measured as the floor's "
+         "(0: off)"),
+    real("floor_sigma", "m", 0.01, above(0, 10), S::kFilter, MS_FOOT(floor_sigma_m),
+         "the floor-level prior's standard deviation"),
     flag("rocker", true, S::kEvaluation, kNotInConfig, "0: the plain ZUPT whatever the lever"),
 
     // The restart after a gap (FootNavConfig::restart_*).

@@ -127,10 +127,15 @@ TEST(MagnetCorrection, Step4ChainsTheFitsOnIdealSensors) {
     rec::Recording r;
     std::string err;
     ASSERT_TRUE(rec::load_recording(out, r, err)) << err;
+    // The floor-level prior off in all three: it holds classical's height to
+    // millimetres here and the comparison is of the fits against the
+    // integration (with it: classical 0.0037 m, steps 3-4 0.0024 m on 309).
     eval::EvalOptions classical, patent4, chain;
+    classical.params = {{"floor_step", 0.0}};
     patent4.mode = CorrectionMode::kPatent;
-    patent4.params = {{"step4", 1.0}};
+    patent4.params = {{"step4", 1.0}, {"floor_step", 0.0}};
     chain.mode = CorrectionMode::kChain;
+    chain.params = {{"floor_step", 0.0}};
     eval::EvalResult rc;
     ASSERT_TRUE(eval::evaluate(r, classical, rc, err)) << err;
     const double ec = rc.metrics["horizontal_end_error_m"].get<double>();
@@ -198,6 +203,30 @@ TEST_P(DonningFromTruth, StartsTheFeetInTheirTruePose) {
 }
 TEST_P(DonningFromTruthKnownSeeds, StartsTheFeetInTheirTruePose) {
   donning_from_truth_starts_the_feet_in_their_true_pose(static_cast<int>(GetParam()));
+}
+
+// The floor-level prior (FootNavConfig::floor_step_m): on a level walk the
+// height holds (straight59 seed 3, classical: vertical mean error 0.153 m
+// without, 0.015 m with; end 0.286 / 0.007 m), and a flight of stairs is no
+// floor (detour_upstairs seed 3 climbs 2 m: its end height error -0.004 m
+// without, -0.071 m with).
+TEST(FloorPrior, HoldsALevelWalksHeightAndLetsStairsClimb) {
+  auto vertical = [](const std::string& scenario, double floor_step_m, const char* key) {
+    const std::string out = testing::simulate(scenario, 3);
+    rec::Recording r;
+    std::string err;
+    EXPECT_TRUE(rec::load_recording(out, r, err)) << err;
+    eval::EvalOptions opt;
+    opt.params = {{"floor_step", floor_step_m}};
+    eval::EvalResult res;
+    EXPECT_TRUE(eval::evaluate(r, opt, res, err)) << err;
+    return res.metrics[key].get<double>();
+  };
+  const double level_without = vertical("straight59", 0.0, "vertical_mean_abs_error_m");
+  const double level_with = vertical("straight59", 0.08, "vertical_mean_abs_error_m");
+  EXPECT_GT(level_without, 0.1);
+  EXPECT_LT(level_with, 0.3 * level_without);
+  EXPECT_LT(std::fabs(vertical("detour_upstairs", 0.08, "vertical_end_error_m")), 0.15);
 }
 
 // A magnetometer reading is up to one IMU period older than the row it comes

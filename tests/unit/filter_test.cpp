@@ -221,6 +221,31 @@ Eigen::Matrix<double, 15, 15> correlated_covariance(uint64_t seed, double sigma)
   return L * L.transpose() + 1e-6 * Eigen::Matrix<double, 15, 15>::Identity();
 }
 
+// The height update (the floor-level prior) is the textbook Kalman update of
+// one row: gain P h' / (h P h' + r), covariance (I - K h) P, the state moved
+// by K times the innovation (position, velocity, attitude, biases alike).
+TEST(ErrorStateFilter, HeightUpdateIsTheScalarKalmanUpdate) {
+  FilterNoise<double> noise;
+  ErrorStateFilter<double> filter(noise);
+  filter.covariance() = correlated_covariance(17, 0.05);
+  const Eigen::Matrix<double, 15, 15> P0 = filter.covariance();
+  NavState<double> state;
+  state.pos_n_m = Eigen::Vector3d(1.0, 2.0, 0.30);
+  const double sigma = 0.01, floor_z = 0.25;
+  const double nis = filter.update_height(state, floor_z, sigma);
+  const Eigen::Matrix<double, 15, 1> h = Eigen::Matrix<double, 15, 1>::Unit(2);
+  const double s = h.dot(P0 * h) + sigma * sigma;
+  const Eigen::Matrix<double, 15, 1> K = P0 * h / s;
+  const Eigen::Matrix<double, 15, 15> P = P0 - K * (h.transpose() * P0);
+  EXPECT_LT((filter.covariance() - P).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_NEAR(nis, 0.05 * 0.05 / s, 1e-12);
+  const Eigen::Matrix<double, 15, 1> dx = K * (floor_z - 0.30);
+  EXPECT_NEAR(state.pos_n_m.z(), 0.30 + dx(2), 1e-14);
+  EXPECT_NEAR(state.pos_n_m.x(), 1.0 + dx(0), 1e-14);
+  EXPECT_NEAR(state.vel_n_mps.z(), dx(5), 1e-14);
+  EXPECT_NEAR(state.accel_bias_b_mps2.z(), dx(11), 1e-14);
+}
+
 // The block-sparse prediction equals the dense F P F' + Q it replaces.
 TEST(ErrorStateFilter, SparsePredictionEqualsDenseProduct) {
   FilterNoise<double> noise;
@@ -239,7 +264,7 @@ TEST(ErrorStateFilter, SparsePredictionEqualsDenseProduct) {
 
 // The pose clone (PoseClone) against the augmented filter it stands for,
 // [c; x] with 21 states, done densely: clone, then predictions, ZUPTs, a
-// pose update and a zero-rate update, then a measurement of the cloned
+// pose update, a height update and a zero-rate update, then a measurement of the cloned
 // pose. The covariance and the state after it agree to rounding.
 TEST(ErrorStateFilter, PoseCloneEqualsTheAugmentedFilter) {
   using Mat21 = Eigen::Matrix<double, 21, 21>;
@@ -304,6 +329,13 @@ TEST(ErrorStateFilter, PoseCloneEqualsTheAugmentedFilter) {
       Eigen::MatrixXd Hp = Eigen::MatrixXd::Zero(6, 21);
       for (int i = 0; i < 6; ++i) Hp(i, 6 + pose[i]) = 1.0;
       ref_update(Hp, R, z);
+    } else if (k == 22) {  // a height update (the floor-level prior)
+      Eigen::MatrixXd Hz = Eigen::MatrixXd::Zero(1, 21);
+      Hz(0, 6 + 2) = 1.0;
+      Eigen::VectorXd y(1);
+      y(0) = 0.02 - ref.pos_n_m.z();
+      filter.update_height(state, 0.02, 0.01);
+      ref_update(Hz, 1e-4 * Eigen::MatrixXd::Identity(1, 1), y);
     }
   }
   // The measurement of the cloned pose.
