@@ -143,7 +143,7 @@ set_tests_properties(soak_short PROPERTIES TIMEOUT 900 RESOURCE_LOCK "cortex_m7_
 # change 1.10 (was 8.6). Not asserted: the foot-flat fraction (0.64 sim
 # against 0.28 real).
 add_test(NAME compare_sim_real_report
-  COMMAND bash -c "for s in 'rocker=0' 'rocker=1'; do tools/compare-sim-real --seeds 2 --set \$s --json 2>/dev/null | python3 -c 'import json,sys; t=json.load(sys.stdin)[\"table\"]; assert all(t[k][\"sim\"] is not None and t[k][\"real\"] is not None for k in t), t; r={k: t[k][\"real_over_sim\"] for k in (\"v_drift_m_per_100m\", \"stance_median_s\", \"stance_fraction\", \"stance_rate_median_radps\", \"stance_pitch_change_rad\")}; assert all(v < 2.0 for v in r.values()), r; print(sys.argv[1], \"5 passed\", r)' \$s || exit 1; done"
+  COMMAND bash -c "for s in 'rocker=0' 'rocker=1'; do tools/compare-sim-real --seeds 2 --set \$s --set floor_step=0 --json 2>/dev/null | python3 -c 'import json,sys; t=json.load(sys.stdin)[\"table\"]; assert all(t[k][\"sim\"] is not None and t[k][\"real\"] is not None for k in t), t; r={k: t[k][\"real_over_sim\"] for k in (\"v_drift_m_per_100m\", \"stance_median_s\", \"stance_fraction\", \"stance_rate_median_radps\", \"stance_pitch_change_rad\")}; assert all(v < 2.0 for v in r.values()), r; print(sys.argv[1], \"5 passed\", r)' \$s || exit 1; done"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(compare_sim_real_report PROPERTIES TIMEOUT 300)
 

@@ -107,7 +107,14 @@ void ZeroVelocityDetector<T>::split_close() {
   split_raise_cap_ = exp2_det((moving_decade - config_.split_raise_cap_decades) * log2_10);
   T th = exp2_det((moving_decade - config_.split_offset_decades) * log2_10);
   if (th > config_.threshold) th = config_.threshold;
-  if (th < config_.split_min_threshold) th = config_.split_min_threshold;
+  // A moving mode too still for a threshold at or above split_min is a
+  // standing foot's own spread (its statistic spans 1e3-1e5), not a motion:
+  // no split, or the first strides after a stand would be judged at
+  // split_min (2017-11-27-11-18-11 lost its first two stances to it).
+  if (th < config_.split_min_threshold) {
+    split_valid_ = false;
+    return;
+  }
   split_threshold_ = th;
 }
 

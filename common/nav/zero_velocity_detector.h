@@ -77,15 +77,17 @@ struct DetectorConfig {
   // Otsu's between-class variance peaks. Then:
   //  - away from a fast gait's raise, the threshold is the moving mode's
   //    mean lowered by split_offset_decades, at most `threshold` (level
-  //    walking keeps its tuned threshold) and at least split_min_threshold;
+  //    walking keeps its tuned threshold); a moving mode that would put it
+  //    under split_min_threshold is a standing foot's spread, and no split;
   //  - the gait rule's raise (above) is capped at the moving mode's mean
   //    lowered by split_raise_cap_decades: blocks of a long slow motion
   //    hold no stance, and their minima, which would raise it, are swing.
   // The histogram forgets with time constant split_memory_us and is read
   // at the end of each adapt_block_us. While either mode holds less than
   // split_min_fraction of its weight, or their means lie closer than
-  // split_min_separation_decades (a foot standing, or never still), the
-  // split says nothing and the gait rule alone decides.
+  // split_min_separation_decades (a foot standing, or never still), or the
+  // moving mode is that still, the split says nothing and the gait rule
+  // alone decides.
   bool split = false;
   int64_t split_memory_us = 5000000;
   T split_offset_decades = T(1.25);

@@ -207,7 +207,7 @@ constexpr Setting kSettings[] = {
     real("split_raise_cap", "decades", 0.75, in(-8, 8), S::kDetector, MS_FOOT(detector.split_raise_cap_decades),
          "the gait rule's raise stays at least this far below the moving mode's mean"),
     real("split_min", "", 1e5, above(0, 1e30), S::kDetector, MS_FOOT(detector.split_min_threshold),
-         "lowest split threshold"),
+         "lowest split threshold: a moving mode that would set one lower is a standing foot's, and no split"),
     real("split_min_fraction", "", 0.2, in(0, 0.5), S::kDetector, MS_FOOT(detector.split_min_fraction),
          "the least share of the histogram's weight in either mode for a split"),
     real("split_min_separation", "decades", 1.5, in(0, 8), S::kDetector,

@@ -249,6 +249,34 @@ TEST(ZeroVelocityDetector, SplitSaysNothingAboutAStandingFoot) {
   EXPECT_EQ(det.threshold(), 1e7);
 }
 
+TEST(ZeroVelocityDetector, SplitTakesAStandingFootsSpreadForNoMotion) {
+  // Standing that sways: 0.5 s quiet (0.002 rad/s, statistic ~1e2), 0.5 s
+  // swaying (0.05 rad/s, ~8e4), two modes 2.8 decades apart. Their "moving"
+  // mode would set a threshold of 10^3.7, under split_min: it is the
+  // standing foot's own spread, and no split. The first stance of a fast
+  // walk after it (0.35 rad/s, statistic 4e6) is still at the base
+  // threshold; a split clamped at split_min (1e5) would miss it
+  // (PyShoe 2017-11-27-11-18-11 lost its first two stances so).
+  ZeroVelocityDetector<double> det(split_config(true));
+  ImuSample<double> m;
+  m.accel_b_mps2 = Eigen::Vector3d(0, 0, 9.81);
+  int64_t t = 0;
+  for (int k = 0; k < 200 * 10; ++k, t += 5000) {
+    m.time_us = t;
+    const double rate = (k / 100) % 2 ? 0.05 : 0.002;
+    m.gyro_b_radps = Eigen::Vector3d(0, rate, 0);
+    EXPECT_TRUE(det.push(m) || k < 3) << k;
+  }
+  EXPECT_EQ(det.threshold(), 1e7);
+  m.gyro_b_radps = Eigen::Vector3d(0, 0.35, 0);
+  int still = 0;
+  for (int k = 0; k < 20; ++k, t += 5000) {
+    m.time_us = t;
+    still += det.push(m);
+  }
+  EXPECT_EQ(still, 20);
+}
+
 // The fast-gait window (DetectorConfig::fast_window). A rolling foot's rate
 // wobbles within its short stance (here at 33 Hz, +/-70 %): over the 15 ms
 // window the statistic crosses the raised threshold within the stance, and the
