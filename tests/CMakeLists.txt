@@ -137,9 +137,12 @@ set_tests_properties(soak_short PROPERTIES TIMEOUT 900 RESOURCE_LOCK "cortex_m7_
 # rocker ZUPT (the default) the simulator stays no more than 2x kinder than
 # the OpenShoe loops in vertical drift, stance duration and stance fraction,
 # and in how the foot held still turns (its median rate and its pitch change
-# per stance). 5 seeds, with the simulator's mid-stance roll
-# (docs/simulator.md): vertical real/sim 0.79 plain, 0.80 rocker (before the
-# roll 1.13 and 2.65), stance 0.90 and 0.92, rate 1.15 (was 25), pitch
+# per stance). The floor-level prior is off on both sides: the bar is about
+# the simulator's physics, and with the prior both keep their height to
+# centimetres (a ratio of residuals: 2.6 with the rocker, 0.006 against
+# 0.016 m/100 m). 5 seeds, with the simulator's mid-stance roll
+# (docs/simulator.md): vertical real/sim 0.81 plain, 0.82 rocker (before the
+# roll 1.13 and 2.65), stance 0.90 and 0.91, rate 1.13 (was 25), pitch
 # change 1.10 (was 8.6). Not asserted: the foot-flat fraction (0.64 sim
 # against 0.28 real).
 add_test(NAME compare_sim_real_report
