@@ -156,11 +156,8 @@ template <typename T>
 inline T log2_det(T x) {
   using B = detail::FloatBits<T>;
   using U = typename B::U;
-  int scale = 0;
-  if (x < T(1e-30)) {  // subnormal or tiny: normalise first (exact)
-    x *= T(1e30) * T(1e5);
-    scale = -116;  // log2(1e35) rounded: corrected below
-  }
+  const bool scaled = x < T(1e-30);  // subnormal or tiny: normalise first (exact)
+  if (scaled) x *= T(1e30) * T(1e5);
   const U u = B::bits(x);
   const U exp_mask = (U(1) << (8 * sizeof(T) - 1 - B::kMantissa)) - 1;
   int e = int((u >> B::kMantissa) & exp_mask) - B::kBias;  // x = m 2^e, m in [1, 2)
@@ -173,7 +170,7 @@ inline T log2_det(T x) {
   T a = T(0);
   for (int k = 6; k >= 0; --k) a = T(1) / T(2 * k + 1) + z2 * a;
   T r = T(e) + T(2.8853900817779268) * z * a;  // 2/ln2
-  if (scale != 0) r -= T(116.26748332105768);   // log2(1e35)
+  if (scaled) r -= T(116.26748332105768);  // log2(1e35)
   return r;
 }
 

@@ -190,11 +190,6 @@ constexpr Setting kSettings[] = {
          "highest raised threshold"),
     integer("adapt_blocks", "", 3, in(1, ZeroVelocityDetector<double>::kAdaptBlocks), S::kDetector,
             MS_FOOT(detector.adapt_blocks), "blocks whose minima's median raises the threshold"),
-    // While the threshold is raised, a ~30 ms window decides
-    // (docs/navigation.md, "Fast-gait window"): a rolling foot's rate wobbles
-    // within its short stance, and the longer average makes its valley one
-    // valley. (The detector takes a fast window shorter than its window as
-    // the window.)
     // The motion-following split (zero_velocity_detector.h; measured on
     // PyShoe's non-level and level trials and the OpenShoe loops,
     // docs/navigation.md "Motion-following threshold").
@@ -213,6 +208,11 @@ constexpr Setting kSettings[] = {
     real("split_min_separation", "decades", 1.5, in(0, 8), S::kDetector,
          MS_FOOT(detector.split_min_separation_decades),
          "the least distance between the two modes' means for a split"),
+    // While the threshold is raised, a ~30 ms window decides
+    // (docs/navigation.md, "Fast-gait window"): a rolling foot's rate wobbles
+    // within its short stance, and the longer average makes its valley one
+    // valley. (The detector takes a fast window shorter than its window as
+    // the window.)
     seconds("fast_window_s", 0.03, in(0, 1), S::kDetector, C::kFastWindow, MS_FOOT(detector.fast_window),
             "the adaptive detector's fast-gait window (0: none)"),
     flag("centered", true, S::kDetector, MS_FOOT(detector_centered), "0: trailing detector window, 1: centred"),

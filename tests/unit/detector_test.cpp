@@ -162,12 +162,19 @@ TEST(ZeroVelocityDetector, AdaptiveThresholdFollowsAFastGaitAndComesBack) {
 }
 
 
-// The motion-following split (DetectorConfig::split) at 200 Hz, 15 ms window.
-DetectorConfig<double> split_config(bool split) {
+// The adaptive detector at 200 Hz with a 15 ms window, as the tests below
+// build it.
+DetectorConfig<double> adaptive_200hz_config() {
   DetectorConfig<double> c;
   c.gravity_mps2 = 9.81;
   c.window = 3;
   c.adaptive = true;
+  return c;
+}
+
+// The motion-following split (DetectorConfig::split).
+DetectorConfig<double> split_config(bool split) {
+  DetectorConfig<double> c = adaptive_200hz_config();
   c.split = split;
   return c;
 }
@@ -323,10 +330,7 @@ struct DetectorPair {
   DetectorConfig<double> cfg;
   ZeroVelocityDetector<double> short_only, with_fast;
   static DetectorConfig<double> config(int fast_window) {
-    DetectorConfig<double> c;
-    c.gravity_mps2 = 9.81;
-    c.window = 3;
-    c.adaptive = true;
+    DetectorConfig<double> c = adaptive_200hz_config();
     c.fast_window = fast_window;
     return c;
   }

@@ -20,6 +20,15 @@
 namespace magstride {
 namespace {
 
+// The truth-integrating strapdown for a recording: its sidecar's gravity
+// and Earth rate at its latitude.
+StrapdownConfig<double> sidecar_strapdown_config(const rec::Recording& r) {
+  StrapdownConfig<double> sc;
+  sc.gravity_mps2 = r.sidecar["gravity_mps2"].get<double>();
+  sc.earth_rate_n_radps = EarthModel::earth_rate_n_radps(r.sidecar["latitude_deg"].get<double>() * M_PI / 180.0);
+  return sc;
+}
+
 using magstride::testing::simulate;
 
 class IdealStraight59 : public ::testing::TestWithParam<int> {};
@@ -110,15 +119,10 @@ TEST(Simulator, StanceRollIntegratesBackToTheTruth) {
     std::string err;
     ASSERT_TRUE(rec::load_recording(simulate("straight59", 4711, std::string("--ideal --anomaly-uT 0 0") + extra), r, err))
         << err;
-    const double g = r.sidecar["gravity_mps2"].get<double>();
-    const double lat = r.sidecar["latitude_deg"].get<double>() * M_PI / 180.0;
     ASSERT_GT(r.sidecar["gait"]["stance_roll_rad"].get<double>(), 0.0);
     for (int f = 0; f < 2; ++f) {
       const auto& fd = r.feet[f];
-      StrapdownConfig<double> sc;
-      sc.gravity_mps2 = g;
-      sc.earth_rate_n_radps = EarthModel::earth_rate_n_radps(lat);
-      Strapdown<double> sd(sc);
+      Strapdown<double> sd(sidecar_strapdown_config(r));
       NavState<double> st;
       st.pos_n_m = fd.gt_pos_m[0];
       st.vel_n_mps.setZero();
@@ -172,18 +176,13 @@ TEST(Simulator, FiregroundMotionsIntegrateBackToTheTruth) {
   ASSERT_EQ(r.sidecar["motion_codes"]["5"].get<std::string>(), "crawl");
   std::vector<int> code(r.rows);
   for (size_t k = 0; k < r.rows; ++k) code[k] = int(table.at(k, motion_col));
-  const double g = r.sidecar["gravity_mps2"].get<double>();
-  const double lat = r.sidecar["latitude_deg"].get<double>() * M_PI / 180.0;
   const double dt = double(r.time_us[1] - r.time_us[0]) * 1e-6;
   const size_t window = size_t(3.0 / dt);
   std::array<double, sim::kMotionCodeCount> worst{};
   std::array<size_t, sim::kMotionCodeCount> rows{};
   for (int f = 0; f < 2; ++f) {
     const auto& fd = r.feet[f];
-    StrapdownConfig<double> sc;
-    sc.gravity_mps2 = g;
-    sc.earth_rate_n_radps = EarthModel::earth_rate_n_radps(lat);
-    Strapdown<double> sd(sc);
+    Strapdown<double> sd(sidecar_strapdown_config(r));
     for (size_t k0 = 2; k0 + window + 2 < r.rows; k0 += window) {
       NavState<double> st;
       st.pos_n_m = fd.gt_pos_m[k0];

@@ -223,14 +223,22 @@ void parse_args(int argc, char** argv, Args& a) {
   apply_args(a);
 }
 
+// Whether `key` holds figures of kind `is_scored`; prints `label`'s "not
+// scored" line with its note when it is there without them.
+template <typename IsScored>
+bool scored(const nlohmann::json& m, const char* key, const char* note_key, const char* label, IsScored is_scored) {
+  if (!m.contains(key)) return false;
+  if (is_scored(m[key])) return true;
+  const auto& note = m[note_key];
+  std::printf("%-14s not scored: %s\n", label, note.is_string() ? note.get<std::string>().c_str() : "-");
+  return false;
+}
+
 // The applied step-3 fits against the truth (fit_truth.h), where scored.
 void print_fit_truth(const nlohmann::json& m) {
-  if (!m.contains("relative_fit_error_m")) return;
-  if (!m["relative_fit_error_m"].is_number()) {
-    const auto& note = m["relative_fit_error_note"];
-    std::printf("fits vs truth  not scored: %s\n", note.is_string() ? note.get<std::string>().c_str() : "-");
+  if (!scored(m, "relative_fit_error_m", "relative_fit_error_note", "fits vs truth",
+              [](const nlohmann::json& v) { return v.is_number(); }))
     return;
-  }
   std::printf("fits vs truth  %.1f mm, %.2f deg RMS up to 0.5 m (%zu fits)", 1000 * m["relative_fit_error_m"].get<double>(),
               m["relative_fit_error_deg"].get<double>(), m["relative_fit_error_fits"].get<size_t>());
   for (const auto& b : m["relative_fit_error_bands"])
@@ -242,12 +250,7 @@ void print_fit_truth(const nlohmann::json& m) {
 
 // The per-motion figures (motion_figures.h), where the walk has them.
 void print_motions(const nlohmann::json& m) {
-  if (!m.contains("motions")) return;
-  if (!m["motions"].is_object()) {
-    const auto& note = m["motions_note"];
-    std::printf("motions        not scored: %s\n", note.is_string() ? note.get<std::string>().c_str() : "-");
-    return;
-  }
+  if (!scored(m, "motions", "motions_note", "motions", [](const nlohmann::json& v) { return v.is_object(); })) return;
   std::printf("\n%-14s %5s %8s %8s %10s %9s %10s %9s %9s %9s\n", "motion", "segs", "dur s", "dist m", "h_grow m",
               "h_grow %", "v_grow m", "v_chg m", "h_rmse m", "v_rmse m");
   std::vector<std::pair<int, std::string>> by_code;  // the simulator's order, not the names'
