@@ -86,6 +86,15 @@ add_test(NAME eval_bad_samples
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(eval_bad_samples PROPERTIES TIMEOUT 300)
 
+# The detector's trace (--zv-trace) on PyShoe's fast 2017-11-27-11-18-11:
+# still is the statistic under its threshold, stances after 40 ms, the gait
+# rule's raise visible (~1 s).
+add_test(NAME eval_zv_trace
+  COMMAND python3 "${PROJECT_SOURCE_DIR}/tests/integration/test_zv_trace.py" $<TARGET_FILE:magstride-eval>
+          "${MAGSTRIDE_TEST_DATA_DIR}"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(eval_zv_trace PROPERTIES TIMEOUT 120)
+
 # The magnet correction's applied fits against the simulator's truth:
 # relative_fit_error_* present and finite, the 0-0.2 m band within a bound
 # (straight59 seed 1, fused; ~1 s).

@@ -150,6 +150,9 @@ class FootNavigator {
 
   const NavState<T>& state() const { return state_; }
   NavState<T>& mutable_state() { return state_; }
+  // The detector after the last step: its statistic and threshold are those
+  // of the still decision in that step's output (an evaluation's trace).
+  const ZeroVelocityDetector<T>& detector() const { return detector_; }
   const ErrorStateFilter<T>& filter() const { return filter_; }
   ErrorStateFilter<T>& mutable_filter() { return filter_; }
   const FootCounters& counters() const { return counters_; }

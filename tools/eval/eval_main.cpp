@@ -49,7 +49,7 @@ docs/evaluation.md has the definitions.
 struct Args {
   eval::EvalOptions opt;
   std::vector<std::string> recordings;
-  std::string track, plot, fits, zv_labels, sensor_params, detector = "shoe", precision = "float",
+  std::string track, zv_trace, plot, fits, zv_labels, sensor_params, detector = "shoe", precision = "float",
       mode = "classical";
   std::vector<std::string> sets;
   bool json = false, strict = false, list_settings = false;
@@ -133,6 +133,10 @@ void add_options(CLI::App& app, Args& a) {
                wrap("exit 2 if the sample screen dropped or restarted across any sample (see below), after "
                     "reporting them"));
   app.add_option("--track", a.track, wrap("write the estimated track (t_s, per foot x,y,z,stance)"))
+      ->type_name("FILE.csv");
+  app.add_option("--zv-trace", a.zv_trace,
+                 wrap("write the detector's trace (t_s, per foot log10 of the statistic and of the threshold it "
+                      "was compared with, still, stance): what the stance decisions saw"))
       ->type_name("FILE.csv");
   app.add_option("--fits", a.fits,
                  wrap("write every T_c/C_c fit (time, segment start, status, applied, pivot, T_c, rotation; "
@@ -301,6 +305,7 @@ void print_table(const rec::Recording& r, const eval::EvalResult& res, const Arg
   print_motions(m);
   if (!a.plot.empty()) std::printf("\nplot           %s\n", a.plot.c_str());
   if (!a.track.empty()) std::printf("track          %s\n", a.track.c_str());
+  if (!a.zv_trace.empty()) std::printf("zv trace       %s\n", a.zv_trace.c_str());
 }
 }  // namespace
 
@@ -323,6 +328,7 @@ int main(int argc, char** argv) {
   const size_t bad = report_bad_samples(r, res);
   if (a.strict && bad > 0) die(path + ": " + std::to_string(bad) + " bad samples (--strict)");
   if (!a.track.empty() && !eval::write_track_csv(r, res, a.track, error)) die(error);
+  if (!a.zv_trace.empty() && !eval::write_zv_trace_csv(r, res, a.zv_trace, error)) die(error);
   if (!a.fits.empty() && !eval::write_fits_csv(r, res, a.fits, error)) die(error);
   if (!a.plot.empty()) {
     if (!eval::write_plot(r, res, a.plot, error)) die(error);

@@ -58,6 +58,8 @@ void allocate_tracks(const PipelineConfig<T>& cfg, size_t n, EvalResult& out) {
     tr.q_nav_from_body.assign(n, Eigen::Quaterniond::Identity());
     tr.stance.assign(n, 0);
     tr.still.assign(n, 0);
+    tr.zv_statistic.assign(n, std::nan(""));
+    tr.zv_threshold.assign(n, std::nan(""));
   }
 }
 
@@ -114,6 +116,8 @@ void store_outputs(const NavPipeline<T>& nav, const PipelineOutput<T>& o, const 
     tr.yaw_nav_rad[idx] = std::atan2(C(1, 0), C(0, 0));
     tr.stance[idx] = fo.in_stance ? 1 : 0;
     tr.still[idx] = fo.still ? 1 : 0;
+    tr.zv_statistic[idx] = double(nav.foot(f).detector().statistic());
+    tr.zv_threshold[idx] = double(nav.foot(f).detector().threshold());
     filled[f][idx] = 1;
     if (fo.aligned && tr.align_index < 0) tr.align_index = long(idx);
     if (f == kRightFoot && out.merge_index < 0 && nav.corrector().merged()) out.merge_index = long(idx);
@@ -1020,31 +1024,65 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt_in, EvalResult& 
   return true;
 }
 
-bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
-                     std::string& error) {
+namespace {
+
+// A CSV of t_s and, for each foot present, `columns` (name, decimals) with
+// the foot's prefix; fill(foot_track, row_index, out) writes the foot's
+// values for a row, in that order.
+template <typename Fill>
+bool write_per_foot_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
+                        const std::vector<std::pair<const char*, int>>& columns, Fill fill, std::string& error) {
   std::vector<std::string> names = {"t_s"};
   std::vector<int> dec = {6};
   const char* pre[2] = {"l_", "r_"};
   for (int f = 0; f < kFootCount; ++f) {
     if (!res.feet[f].present) continue;
-    for (const char* c : {"x_m", "y_m", "z_m"}) { names.push_back(std::string(pre[f]) + c); dec.push_back(4); }
-    names.push_back(std::string(pre[f]) + "stance");
-    dec.push_back(0);
+    for (const auto& c : columns) {
+      names.push_back(std::string(pre[f]) + c.first);
+      dec.push_back(c.second);
+    }
   }
   rec::CsvWriter w;
   if (!w.open(path, names, dec, error)) return false;
   std::vector<double> row(names.size());
   for (size_t k = 0; k < rec.rows; ++k) {
-    size_t c = 0;
-    row[c++] = double(rec.time_us[k]) * 1e-6;
+    row[0] = double(rec.time_us[k]) * 1e-6;
+    double* out = row.data() + 1;
     for (int f = 0; f < kFootCount; ++f) {
       if (!res.feet[f].present) continue;
-      for (int i = 0; i < 3; ++i) row[c++] = res.feet[f].pos_world_m[k](i);
-      row[c++] = res.feet[f].stance[k];
+      fill(res.feet[f], k, out);
+      out += columns.size();
     }
     w.row(row.data());
   }
   return w.close(error);
+}
+
+}  // namespace
+
+bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
+                     std::string& error) {
+  const auto fill = [](const FootTrack& tr, size_t k, double* out) {
+    for (int i = 0; i < 3; ++i) out[i] = tr.pos_world_m[k](i);
+    out[3] = tr.stance[k];
+  };
+  return write_per_foot_csv(rec, res, path, {{"x_m", 4}, {"y_m", 4}, {"z_m", 4}, {"stance", 0}}, fill, error);
+}
+
+bool write_zv_trace_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
+                        std::string& error) {
+  // Rows no output is about (the look-ahead, a dropped sample) and a window
+  // still filling (an infinite statistic) are nan.
+  const auto log10_or_nan = [](double v) { return v > 0 && std::isfinite(v) ? std::log10(v) : std::nan(""); };
+  const auto fill = [&log10_or_nan](const FootTrack& tr, size_t k, double* out) {
+    out[0] = log10_or_nan(tr.zv_statistic[k]);
+    out[1] = log10_or_nan(tr.zv_threshold[k]);
+    out[2] = tr.still[k];
+    out[3] = tr.stance[k];
+  };
+  return write_per_foot_csv(rec, res, path,
+                            {{"log10_statistic", 4}, {"log10_threshold", 4}, {"still", 0}, {"stance", 0}}, fill,
+                            error);
 }
 
 bool write_fits_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path, std::string& error) {

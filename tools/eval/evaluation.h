@@ -93,6 +93,9 @@ struct FootTrack {
   // error against the truth (fit_truth.h).
   std::vector<Eigen::Quaterniond> q_nav_from_body;
   std::vector<uint8_t> stance, still;
+  // Per sample, the detector's statistic and the threshold it was compared
+  // with for that sample's still flag (--zv-trace).
+  std::vector<double> zv_statistic, zv_threshold;
   long align_index = -1;
   FootCounters counters;
   ClipCounters gyro_clip, accel_clip;
@@ -146,6 +149,10 @@ bool evaluate(const rec::Recording& rec, const EvalOptions& opt, EvalResult& out
 
 bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
                      std::string& error);
+// The detector's trace (--zv-trace): per row and foot, log10 of the
+// statistic and of its threshold, the still flag and the stance.
+bool write_zv_trace_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
+                        std::string& error);
 // The fit log (--fits): one row per fit, world frame where available.
 bool write_fits_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path, std::string& error);
 // The plan (equal aspect) and height against the truth, drawn by matplotlib
