@@ -1072,8 +1072,8 @@ bool write_track_csv(const rec::Recording& rec, const EvalResult& res, const std
 bool write_zv_trace_csv(const rec::Recording& rec, const EvalResult& res, const std::string& path,
                         std::string& error) {
   // Rows no output is about (the look-ahead, a dropped sample) and a window
-  // still filling (an infinite statistic) are nan.
-  const auto log10_or_nan = [](double v) { return v > 0 && std::isfinite(v) ? std::log10(v) : std::nan(""); };
+  // still filling (an infinite statistic) are nan; a statistic of 0 is -inf.
+  const auto log10_or_nan = [](double v) { return v >= 0 && std::isfinite(v) ? std::log10(v) : std::nan(""); };
   const auto fill = [&log10_or_nan](const FootTrack& tr, size_t k, double* out) {
     out[0] = log10_or_nan(tr.zv_statistic[k]);
     out[1] = log10_or_nan(tr.zv_threshold[k]);
