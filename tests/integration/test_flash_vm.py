@@ -266,16 +266,24 @@ def stage_two_checks(check, console, files):
         print(f"     stage two: the board's polling took {(int(cpu[0]) + int(cpu[1])) / 100:.2f} s of CPU over "
               f"{float(cpu[2]) - float(t0) + 1:.0f} s", flush=True)
     edges = parse_edges(text["edges2.log"])
-    print("     stage two edge log: " + ", ".join(f"{t} ms {l} {v}" for t, l, v in edges), flush=True)
-    check([(l, v) for _, l, v in edges] == EDGES_TWO,
+    print("     stage two edge log: " + show_edges(edges), flush=True)
+    check([(l, v) for _, l, v, _ in edges] == EDGES_TWO,
           "stage two: magstride flash held BOOT, pulsed RESET, released BOOT, pulsed RESET (the board's edge log)",
           str(edges))
-    # BOOT settles before each reset (host/magstride/flash_gpio.h: 10 ms; the
-    # board polls every 2 ms), and RESET is held long enough to be seen.
-    if [(l, v) for _, l, v in edges] == EDGES_TWO:
-        t = [int(e[0]) for e in edges]
-        check(t[1] - t[0] >= 6 and t[4] - t[3] >= 6 and t[2] - t[1] >= 40 and t[5] - t[4] >= 40,
-              "stage two: BOOT set >= 6 ms before RESET asserts, RESET held >= 40 ms", str(edges))
+    # magstride flash sets BOOT kBootSetupMs before RESET asserts and holds
+    # RESET kResetPulseMs. The board polls every 2 ms, but under TCG a poll
+    # can come several ms late (measured: BOOT seen 3 ms before RESET), so
+    # each interval is checked against the longest the edges' windows allow
+    # (longest_ms). A tool that set both at once, or pulsed RESET briefly,
+    # fails it whenever the board polled on time. 0.1 ms: the log's rounding.
+    if [(l, v) for _, l, v, _ in edges] == EDGES_TWO:
+        setup_ms, pulse_ms = flash_gpio_ms("kBootSetupMs"), flash_gpio_ms("kResetPulseMs")
+        setups = (longest_ms(edges, 0, 1), longest_ms(edges, 3, 4))
+        pulses = (longest_ms(edges, 1, 2), longest_ms(edges, 4, 5))
+        check(min(setups) >= setup_ms - 0.1 and min(pulses) >= pulse_ms - 0.1,
+              f"stage two: BOOT set before RESET asserts and RESET held as long as magstride flash's "
+              f"{setup_ms} ms and {pulse_ms} ms, within the edges' windows (at most "
+              f"{setups[0]:.1f} and {setups[1]:.1f} ms; {pulses[0]:.1f} and {pulses[1]:.1f} ms)", str(edges))
     starts = re.findall(r"started pid \d+: (.*)$", text["board2.err"], re.M)
     check(len(starts) == 3 and "--boot-select --" in starts[1] and "--boot-select" not in starts[0] + starts[2],
           "stage two: the bootloader started at power-on, with --boot-select after the first reset, without after "
@@ -307,15 +315,41 @@ def stage_two_checks(check, console, files):
 
 
 def parse_edges(text):
-    """The board's edge log: `t_ms line value` lines -> [(t_ms, line, value)]."""
+    """The board's edge log: `t_ms line value after_ms` lines -> [(t_ms, line, value, after_ms)].
+
+    The poll that saw the edge ended at t_ms; the one before it began at
+    after_ms: the edge came in (after_ms, t_ms]."""
     edges = []
     for line in text.splitlines():
-        m = re.fullmatch(r"(\d+) (RESET|BOOT) ([01])", line.strip())
+        m = re.fullmatch(r"(\d+\.\d) (RESET|BOOT) ([01]) (\d+\.\d)", line.strip())
         if m:
-            edges.append((int(m.group(1)), m.group(2), int(m.group(3))))
+            edges.append((float(m.group(1)), m.group(2), int(m.group(3)), float(m.group(4))))
         elif line.strip():
-            edges.append((-1, line.strip(), -1))  # malformed: fails the sequence check
+            edges.append((-1.0, line.strip(), -1, -1.0))  # malformed: fails the sequence check
     return edges
+
+
+def show_edges(edges):
+    return ", ".join(f"{t:.1f} ms {l} {v} (after {a:.1f})" for t, l, v, a in edges)
+
+
+# The time from edge i to a later edge j, as their windows bound it: a late
+# poll widens a window, never the interval.
+def longest_ms(edges, i, j):
+    return edges[j][0] - edges[i][3]
+
+
+def shortest_ms(edges, i, j):
+    return edges[j][3] - edges[i][0]
+
+
+def flash_gpio_ms(name):
+    """A timing constant of magstride flash's, from host/magstride/flash_gpio.h."""
+    with open(os.path.join(REPO, "host", "magstride", "flash_gpio.h")) as f:
+        m = re.search(r"constexpr int " + name + r" = (\d+);", f.read())
+    if not m:
+        raise SystemExit(f"host/magstride/flash_gpio.h: no constexpr int {name}")
+    return int(m.group(1))
 
 
 def stage_one_checks(check, console, files):
@@ -323,21 +357,22 @@ def stage_one_checks(check, console, files):
           re.fullmatch(r"RESET (gpiochip\d+) 0 BOOT \1 1", console.tag("VM_FIND") or "") is not None,
           "gpiofind finds RESET at offset 0 and BOOT at offset 1 of the simulated chip", str(console.tag("VM_FIND")))
     edges = parse_edges(files.get("edges1.log", b"").decode())
-    print("     stage one edge log: " + ", ".join(f"{t} ms {l} {v}" for t, l, v in edges), flush=True)
-    if not check([(l, v) for _, l, v in edges] == EDGES_ONE,
+    print("     stage one edge log: " + show_edges(edges), flush=True)
+    if not check([(l, v) for _, l, v, _ in edges] == EDGES_ONE,
                  "stage one: the board saw BOOT held, RESET pulsed, BOOT released, RESET pulsed (its edge log)",
                  str(edges)):
         return
     t = [e[0] for e in edges]
-    widths = (t[2] - t[1], t[5] - t[4])
-    # gpioset holds for PULSE_US after it has set the line; the board sees
-    # both edges within a poll (+ TCG's scheduling).
-    check(all(PULSE_US / 1000 - 5 <= w <= PULSE_US / 1000 + 700 for w in widths),
-          f"stage one: both RESET pulses as long as gpioset held them ({widths[0]} ms, {widths[1]} ms; "
-          f"{PULSE_US / 1000:.0f} ms asked)")
-    check(t[1] - t[0] >= 1000 * SETTLE_S - 50 and t[3] - t[2] >= 1000 * SETTLE_S - 50,
-          f"stage one: BOOT was held {t[1] - t[0]} ms before the first reset and released {t[3] - t[2]} ms "
-          "after it")
+    # gpioset holds for PULSE_US after it has set the line (+ its own exit
+    # under TCG's scheduling).
+    check(all(longest_ms(edges, i, i + 1) >= PULSE_US / 1000 - 0.1
+              and shortest_ms(edges, i, i + 1) <= PULSE_US / 1000 + 700
+              for i in (1, 4)),
+          f"stage one: both RESET pulses as long as gpioset held them ({t[2] - t[1]:.1f} ms, {t[5] - t[4]:.1f} ms "
+          f"between the polls that saw them; {PULSE_US / 1000:.0f} ms asked)")
+    check(longest_ms(edges, 0, 1) >= 1000 * SETTLE_S - 50 and longest_ms(edges, 2, 3) >= 1000 * SETTLE_S - 50,
+          f"stage one: BOOT was held {t[1] - t[0]:.1f} ms before the first reset and released {t[3] - t[2]:.1f} ms "
+          "after it (between the polls that saw them)")
     child = files.get("child1.out", b"").decode(errors="replace").splitlines()
     # "started [arg] [arg] ...": each argument as the child got it.
     starts = [re.findall(r"\[([^]]*)\]", l) for l in child]
@@ -364,8 +399,8 @@ def stage_one_b_checks(check, console, files):
     check(console.tag("VM_S1B_VALUES") == "1 1", "stage one b: both lines pulled up (released, active low)",
           str(console.tag("VM_S1B_VALUES")))
     edges = parse_edges(files.get("edges1b.log", b"").decode())
-    print("     stage one b edge log (active low): " + ", ".join(f"{t} ms {l} {v}" for t, l, v in edges), flush=True)
-    check([(l, v) for _, l, v in edges] == [("BOOT", 0), ("RESET", 0), ("RESET", 1), ("BOOT", 1)],
+    print("     stage one b edge log (active low): " + show_edges(edges), flush=True)
+    check([(l, v) for _, l, v, _ in edges] == [("BOOT", 0), ("RESET", 0), ("RESET", 1), ("BOOT", 1)],
           "stage one b: --active-low: BOOT held low, RESET pulsed low, BOOT released (its edge log)", str(edges))
     child = [re.findall(r"\[([^]]*)\]", l) for l in files.get("child1b.out", b"").decode().splitlines()]
     check(child == [[], ["--boot-select"]], "stage one b: the child ran at power-on (lines released) and after "

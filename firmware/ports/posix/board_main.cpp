@@ -14,6 +14,8 @@
 // The lines are polled: pread on an open fd each poll (sysfs regenerates the
 // attribute on a read at offset 0). A pulse shorter than the poll period can
 // be missed; --poll-us defaults to 500 us, far below any reset pulse.
+// A poll can also come late (a busy or emulated CPU), so the edge log gives
+// each edge its window: after the previous poll began, by this one's end.
 // This is a host process (the posix port's harness), not firmware: it uses
 // exceptions through CLI11 and the heap freely.
 #include <algorithm>
@@ -80,9 +82,11 @@ BoardOptions parse_options(int argc, char** argv) {
   app.add_option("--boot", o.boot_path, "BOOT select's value file")->type_name("PATH")->required();
   app.add_flag("--active-low", o.active_low, "a line is asserted when it reads 0 (default: 1)");
   app.add_option("--edge-log", o.edge_log,
-                 "one line per edge seen: `t_ms line value` (ms since\n"
-                 "start, RESET or BOOT, the level read: 0 or 1), flushed\n"
-                 "per line")
+                 "one line per edge seen: `t_ms line value after_ms`\n"
+                 "(ms since start, 0.1 ms steps: the poll that saw it\n"
+                 "ended at t_ms; RESET or BOOT; the level read, 0 or 1;\n"
+                 "the previous poll began at after_ms, so the edge came\n"
+                 "in (after_ms, t_ms]), flushed per line")
       ->type_name("FILE");
   app.add_option("--poll-us", o.poll_us, "poll period in microseconds (default 500)")
       ->type_name("N")
@@ -148,6 +152,7 @@ class Board {
   }
 
   int run() {
+    previous_poll_ms_ = since_start_ms();
     reset_.level = read_level(reset_);
     boot_.level = read_level(boot_);
     note("power on: RESET " + std::to_string(reset_.level) + " (" + state(reset_) + "), BOOT " +
@@ -168,30 +173,33 @@ class Board {
   bool asserted(const Line& l) const { return (l.level == 1) != o_.active_low; }
   std::string state(const Line& l) const { return asserted(l) ? "asserted" : "released"; }
   long t_ms() const { return long(now_ms() - t0_ms_); }
+  double since_start_ms() const { return now_ms() - t0_ms_; }
 
   void note(const std::string& m) {
     std::fprintf(stderr, "%s: %ld ms: %s\n", kProg, t_ms(), m.c_str());
     std::fflush(stderr);
   }
 
-  void edge(const Line& l) {
+  void edge(const Line& l, double seen_ms) {
     if (!edges_) return;
-    std::fprintf(edges_, "%ld %s %d\n", t_ms(), l.name, l.level);
+    std::fprintf(edges_, "%.1f %s %d %.1f\n", seen_ms, l.name, l.level, previous_poll_ms_);
     std::fflush(edges_);
   }
 
   // Both lines are read before either is acted on: a release of RESET
   // samples BOOT as it is in the same poll.
   void poll_once() {
+    const double began_ms = since_start_ms();
     const int reset_level = read_level(reset_), boot_level = read_level(boot_);
+    const double read_ms = since_start_ms();
     if (boot_level != boot_.level) {
       boot_.level = boot_level;
-      edge(boot_);
+      edge(boot_, read_ms);
       note("BOOT " + state(boot_));
     }
     if (reset_level != reset_.level) {
       reset_.level = reset_level;
-      edge(reset_);
+      edge(reset_, read_ms);
       note("RESET " + state(reset_));
       if (asserted(reset_)) {
         kill_child();
@@ -200,6 +208,7 @@ class Board {
       }
     }
     reap_child();
+    previous_poll_ms_ = began_ms;
   }
 
   void start_child() {
@@ -275,6 +284,7 @@ class Board {
   Line reset_{"RESET", "--reset", o_.reset_path}, boot_{"BOOT", "--boot", o_.boot_path};
   std::FILE* edges_ = nullptr;
   double t0_ms_ = 0;
+  double previous_poll_ms_ = 0;  // since start: when the last poll began
   pid_t child_ = 0;
 };
 
