@@ -15,14 +15,11 @@ import subprocess
 import sys
 import tempfile
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "support"))
+import checks  # noqa: E402
+from checks import check  # noqa: E402
+
 BAND_0_02_BOUND_M = 0.008
-failures = 0
-
-
-def check(cond, what):
-    global failures
-    print(("ok   " if cond else "FAIL ") + what)
-    failures += 0 if cond else 1
 
 
 def evaluate(exe, csv, *args):
@@ -66,7 +63,7 @@ def main():
         check(m["fits"]["applied"] == 0 and m["relative_fit_error_m"] is None and m["relative_fit_error_deg"] is None
               and m["relative_fit_error_bands"] is None and m["relative_fit_error_note"] == "no applied step-3 fit",
               "every fit refused: null figures, the note says why")
-    return 1 if failures else 0
+    return 1 if checks.failures else 0
 
 
 if __name__ == "__main__":

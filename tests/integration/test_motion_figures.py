@@ -22,18 +22,15 @@ import subprocess
 import sys
 import tempfile
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "support"))
+import checks  # noqa: E402
+from checks import check  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 KEYS = {"code", "segments", "rows", "duration_s", "distance_m", "rise_m", "horizontal_error_growth_m",
         "horizontal_error_growth_pct", "vertical_error_growth_m", "vertical_error_growth_pct",
         "vertical_error_growth_per_rise_pct", "vertical_error_change_m", "horizontal_rmse_m", "vertical_rmse_m"}
 STAND, WALK, STAIRS_UP = 0, 1, 2
-failures = 0
-
-
-def check(cond, what):
-    global failures
-    print(("ok   " if cond else "FAIL ") + what)
-    failures += 0 if cond else 1
 
 
 def number(v):
@@ -243,8 +240,8 @@ def main():
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         check(r.returncode == 0 and "motion (runs pooled)" in r.stdout and "stairs_up" in r.stdout,
               "accuracy: the per-motion table in the text output")
-    print(f"test_motion_figures: {failures} failed")
-    return 1 if failures else 0
+    print(f"test_motion_figures: {checks.failures} failed")
+    return 1 if checks.failures else 0
 
 
 if __name__ == "__main__":

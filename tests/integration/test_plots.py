@@ -14,15 +14,12 @@ import sys
 import tempfile
 import xml.dom.minidom
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "support"))
+import checks  # noqa: E402
+from checks import check  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-failures = 0
-
-
-def check(cond, what, detail=""):
-    global failures
-    print(("ok   " if cond else "FAIL ") + what + ("" if cond or not detail else "\n" + detail[-2000:]))
-    failures += 0 if cond else 1
 
 
 def run(*args, env=None):
@@ -97,8 +94,9 @@ def main():
         test_eval(sys.argv[2], sys.argv[3])
     else:
         sys.exit("usage: test_plots.py eval MAGSTRIDE_EVAL MAGSTRIDE_SIM | figures")
-    print("%s: %s" % (os.path.basename(__file__), "all passed" if not failures else "%d failed" % failures))
-    return 1 if failures else 0
+    print("%s: %s" % (os.path.basename(__file__),
+                      "all passed" if not checks.failures else "%d failed" % checks.failures))
+    return 1 if checks.failures else 0
 
 
 if __name__ == "__main__":

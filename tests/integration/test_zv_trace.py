@@ -16,16 +16,13 @@ import subprocess
 import sys
 import tempfile
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "support"))
+import checks  # noqa: E402
+from checks import check  # noqa: E402
+
 TRIAL = "pyshoe_vicon/2017-11-27-11-18-11.csv"
 BASE_LOG10 = 7.0
 MIN_STANCE_S = 0.04
-failures = 0
-
-
-def check(cond, what):
-    global failures
-    print(("ok   " if cond else "FAIL ") + what)
-    failures += 0 if cond else 1
 
 
 def read(path):
@@ -70,7 +67,7 @@ def main():
     top = max(r[2] for r in scored)
     check(top > BASE_LOG10 + 0.5, f"the gait rule raises it in fast walking (to 10^{top:.2f})")
     check([r[4] for r in rows] == [r[4] for r in track_rows], "the stance column is the track's")
-    return 1 if failures else 0
+    return 1 if checks.failures else 0
 
 
 if __name__ == "__main__":

@@ -172,8 +172,8 @@ class Board {
  private:
   bool asserted(const Line& l) const { return (l.level == 1) != o_.active_low; }
   std::string state(const Line& l) const { return asserted(l) ? "asserted" : "released"; }
-  long t_ms() const { return long(now_ms() - t0_ms_); }
   double since_start_ms() const { return now_ms() - t0_ms_; }
+  long t_ms() const { return long(since_start_ms()); }
 
   void note(const std::string& m) {
     std::fprintf(stderr, "%s: %ld ms: %s\n", kProg, t_ms(), m.c_str());
